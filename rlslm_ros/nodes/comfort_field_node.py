@@ -9,6 +9,9 @@ The grid is the room (``origin_x_m``/``origin_y_m``, ``width_m``/``height_m``) o
 cell follows ``heading_mode`` (DESIGN.md section 2): ``goal`` (default; each cell faces the
 goal), ``robot_yaw`` or ``fixed`` (``fixed_yaw_rad``). Updates are due on a fixed
 ``rate_hz`` grid and happen only when an input changed, or every ``keepalive_s`` otherwise.
+
+``comfort_field_node --lifecycle`` runs it as a managed node: once configured it tracks its
+inputs, but it publishes only while active.
 """
 
 from __future__ import annotations
@@ -20,11 +23,13 @@ from typing import Any
 import numpy as np
 from geometry_msgs.msg import PoseArray, PoseStamped
 from nav_msgs.msg import OccupancyGrid
+from rclpy.lifecycle import LifecycleNode
 from rclpy.node import Node
 
 from rlslm_ros.core.params import SLMParams
 from rlslm_ros.ros import conversions as conv
 from rlslm_ros.ros.costmap import HEADING_MODES, GridSpec, agent_heading, compute_field
+from rlslm_ros.ros.lifecycle import ManagedNodeMixin, NodeIO
 from rlslm_ros.ros.qos import LATCHED_QOS, LATEST_ONLY_QOS, subscribe_goal
 from rlslm_ros.ros.node_params import NodeStartupError, ParamSpec, declare_all, make_validator, run_node
 from rlslm_ros.ros.throttle import Throttle
@@ -63,24 +68,24 @@ PARAMS = (
 GRID_PARAMS = {"resolution_m", "width_m", "height_m", "origin_x_m", "origin_y_m", "rolling_window"}
 
 
-class ComfortFieldNode(Node):
-    """See the module docstring."""
+class ComfortFieldLogic(NodeIO):
+    """The comfort field node's logic, shared by the plain and the managed node (see the module docstring)."""
 
-    def __init__(self, **node_kwargs: Any) -> None:
-        """:param node_kwargs: passed to rclpy ``Node`` (e.g. ``context``, ``parameter_overrides``)"""
-        super().__init__(NODE_NAME, **node_kwargs)
+    def _declare(self) -> None:
         self.params = declare_all(self, PARAMS)
         self.add_on_set_parameters_callback(make_validator(PARAMS))
         self.add_post_set_parameters_callback(self._on_params_set)
-        self.grid = self._grid_from_params()
-        self.slm = SLMParams.variant(self.params["slm_variant"])
         self.frame_id = self.params["frame_id"]
         self.throttle = Throttle(self.params["warn_throttle_s"])
-
+        self.timer = None
         self.persons: np.ndarray | None = None
         self.persons_time = 0.0
         self.goal_xy: np.ndarray | None = None
         self.robot: tuple[float, float, float] | None = None
+
+    def _configure(self) -> None:
+        self.grid = self._grid_from_params()
+        self.slm = SLMParams.variant(self.params["slm_variant"])
         self.dirty = True
         self.last_publish = -np.inf
         self.next_due = -np.inf
@@ -88,16 +93,27 @@ class ComfortFieldNode(Node):
         self.update_times_s: list[float] = []
         self.last_summary = time.monotonic()
 
-        self.pub = self.create_publisher(OccupancyGrid, "social_costmap", LATCHED_QOS)
-        self.create_subscription(PoseArray, "persons", self._on_persons, LATEST_ONLY_QOS)
-        self.create_subscription(PoseStamped, "robot_pose", self._on_robot, LATEST_ONLY_QOS)
-        subscribe_goal(self, "goal_pose", self._on_goal)
-        self.timer = self.create_timer(1.0 / (TICKS_PER_UPDATE * self.params["rate_hz"]), self._tick)
+    def _create_io(self) -> None:
+        self.pub = self._publisher(OccupancyGrid, "social_costmap", LATCHED_QOS)
+        self._own(self.create_subscription(PoseArray, "persons", self._on_persons, LATEST_ONLY_QOS))
+        self._own(self.create_subscription(PoseStamped, "robot_pose", self._on_robot, LATEST_ONLY_QOS))
+        for sub in subscribe_goal(self, "goal_pose", self._on_goal):
+            self._own(sub)
+        self.timer = self._own(self.create_timer(1.0 / (TICKS_PER_UPDATE * self.params["rate_hz"]), self._tick))
         self.get_logger().info(
             f"{self.grid.width_cells}x{self.grid.height_cells} cells at {self.grid.resolution_m} m"
             + (" (rolling window)" if self.params["rolling_window"] else f" from ({self.grid.origin_x_m}, {self.grid.origin_y_m})")
             + f", heading mode {self.params['heading_mode']!r}, saturation {self.params['saturation']}"
         )
+
+    def _release(self) -> None:
+        self.timer = None
+        # Inputs from before a cleanup are not trusted after it; a latched goal comes again.
+        self.persons, self.goal_xy, self.robot = None, None, None
+
+    def _on_activated(self) -> None:
+        self.dirty = True
+        self.next_due = -np.inf
 
     def _grid_from_params(self) -> GridSpec:
         p = self.params
@@ -110,6 +126,10 @@ class ComfortFieldNode(Node):
         for p in params:
             if p.name in self.params:
                 self.params[p.name] = float(p.value) if isinstance(self.params[p.name], float) else p.value
+        if "warn_throttle_s" in {p.name for p in params}:
+            self.throttle.period_s = self.params["warn_throttle_s"]
+        if self.timer is None:
+            return  # not configured yet: the values apply at configure
         names = {p.name for p in params}
         if names & GRID_PARAMS:
             try:
@@ -119,11 +139,9 @@ class ComfortFieldNode(Node):
         if "slm_variant" in names:
             self.slm = SLMParams.variant(self.params["slm_variant"])
         if "rate_hz" in names:
-            self.timer.cancel()
+            self._entities.remove(self.timer)
             self.destroy_timer(self.timer)
-            self.timer = self.create_timer(1.0 / (TICKS_PER_UPDATE * self.params["rate_hz"]), self._tick)
-        if "warn_throttle_s" in names:
-            self.throttle.period_s = self.params["warn_throttle_s"]
+            self.timer = self._own(self.create_timer(1.0 / (TICKS_PER_UPDATE * self.params["rate_hz"]), self._tick))
         self.dirty = True
 
     def _warn(self, key: str, message: str) -> None:
@@ -167,6 +185,8 @@ class ComfortFieldNode(Node):
             self.dirty = True
 
     def _tick(self) -> None:
+        if not self.active:
+            return
         now = time.monotonic()
         if self.persons is None:
             self._warn("no_persons", "no valid persons message yet: no costmap published")
@@ -222,9 +242,29 @@ class ComfortFieldNode(Node):
             self.last_summary = now
 
 
+class ComfortFieldNode(ComfortFieldLogic, Node):
+    """The plain node: configured and active from the start."""
+
+    def __init__(self, **node_kwargs: Any) -> None:
+        """:param node_kwargs: passed to rclpy ``Node`` (e.g. ``context``, ``parameter_overrides``)"""
+        super().__init__(NODE_NAME, **node_kwargs)
+        self._start_plain()
+
+
+class ComfortFieldLifecycleNode(ManagedNodeMixin, ComfortFieldLogic, LifecycleNode):
+    """The managed node (``--lifecycle``): parameters at construction, the grid at configure,
+    costmaps only while active."""
+
+    def __init__(self, **node_kwargs: Any) -> None:
+        """:param node_kwargs: passed to rclpy ``LifecycleNode``"""
+        super().__init__(NODE_NAME, **node_kwargs)
+        self._declare()
+
+
 def main(args: list[str] | None = None) -> int:
-    """Entry point: ``comfort_field_node [--ros-args ...]``."""
-    return run_node(ComfortFieldNode, NODE_NAME, args)
+    """Entry point: ``comfort_field_node [--lifecycle] [--ros-args ...]``."""
+    return run_node(ComfortFieldNode, NODE_NAME, args, managed_factory=ComfortFieldLifecycleNode,
+                    description=__doc__.split("\n\n")[0])
 
 
 def entry() -> None:

@@ -11,6 +11,10 @@ output with a throttled warning.
 ``model_path``: '' runs the greedy SLM lookahead policy; the default names the bundled model and
 falls back to the greedy policy with a warning while that file does not exist; any other path
 must load, or the node exits at start-up with a one-line error and code 1.
+
+``policy_node --lifecycle`` runs it as a managed node: the model loads at ``configure`` (a bad
+``model_path`` fails the transition with the one-line reason logged); once configured it
+tracks its inputs, but it decides and publishes only while active.
 """
 
 from __future__ import annotations
@@ -23,11 +27,13 @@ from typing import Any
 import numpy as np
 from geometry_msgs.msg import PoseArray, PoseStamped
 from nav_msgs.msg import Path
+from rclpy.lifecycle import LifecycleNode
 from rclpy.node import Node
 
 from rlslm_ros.core.params import SLMParams, TaskParams
 from rlslm_ros.core.features import SIGMA_MAX
 from rlslm_ros.ros.latest_worker import LatestWorker
+from rlslm_ros.ros.lifecycle import ManagedNodeMixin, NodeIO
 from rlslm_ros.core.policy import GreedySLMPolicy, PolicyLoadError, StepPolicy, load_policy, predicted_path
 from rlslm_ros.core.resources import DEFAULT_MODEL, resource_path
 from rlslm_ros.core.scenario import Room
@@ -63,17 +69,21 @@ PARAMS = (
 GREEDY_PARAMS = {"lookahead_steps", "room_width_m", "room_height_m", "slm_variant"}
 
 
-class PolicyNode(Node):
-    """See the module docstring."""
+class PolicyLogic(NodeIO):
+    """The policy node's logic, shared by the plain and the managed node (see the module docstring)."""
 
-    def __init__(self, **node_kwargs: Any) -> None:
-        """:param node_kwargs: passed to rclpy ``Node`` (e.g. ``context``, ``parameter_overrides``)"""
-        super().__init__(NODE_NAME, **node_kwargs)
+    def _declare(self) -> None:
         self.params = declare_all(self, PARAMS)
         self.add_on_set_parameters_callback(make_validator(PARAMS))
         self.add_post_set_parameters_callback(self._on_params_set)
         self.frame_id = self.params["frame_id"]
         self.throttle = Throttle(self.params["warn_throttle_s"])
+        self.model_policy: StepPolicy | None = None
+        self.tracker: StepTracker | None = None
+        self.planner: LatestWorker | None = None
+        self.timer = None
+
+    def _configure(self) -> None:
         self.model_policy = self._load_model(self.params["model_path"])
         self.tracker = StepTracker(
             self._policy(),
@@ -88,15 +98,25 @@ class PolicyNode(Node):
         self.decision_times_s: list[float] = []
         self.last_summary = time.monotonic()
 
-        self.step_pub = self.create_publisher(PoseStamped, "step_goal", STREAM_QOS)
-        self.plan_pub = self.create_publisher(Path, "social_plan", STREAM_QOS)
+    def _create_io(self) -> None:
+        self.step_pub = self._publisher(PoseStamped, "step_goal", STREAM_QOS)
+        self.plan_pub = self._publisher(Path, "social_plan", STREAM_QOS)
         # /social_plan is computed off the executor thread, so a step goal never waits for it.
         self.planner = LatestWorker(self._compute_plan, on_error=lambda exc: self._warn("plan", f"plan failed: {exc}"),
                                     name="social-plan")
-        self.create_subscription(PoseArray, "persons", self._on_persons, LATEST_ONLY_QOS)
-        self.create_subscription(PoseStamped, "robot_pose", self._on_robot, LATEST_ONLY_QOS)
-        subscribe_goal(self, "goal_pose", self._on_goal)
-        self.timer = self.create_timer(1.0 / self.params["check_rate_hz"], self._check_inputs)
+        self._own(self.create_subscription(PoseArray, "persons", self._on_persons, LATEST_ONLY_QOS))
+        self._own(self.create_subscription(PoseStamped, "robot_pose", self._on_robot, LATEST_ONLY_QOS))
+        for sub in subscribe_goal(self, "goal_pose", self._on_goal):
+            self._own(sub)
+        self.timer = self._own(self.create_timer(1.0 / self.params["check_rate_hz"], self._check_inputs))
+
+    def _release(self) -> None:
+        if self.planner is not None:
+            self.planner.close()
+            self.planner = None
+        self.model_policy = None
+        self.tracker = None
+        self.timer = None
 
     # --- set-up ---------------------------------------------------------------------------
 
@@ -140,17 +160,19 @@ class PolicyNode(Node):
         for p in params:
             if p.name in self.params:
                 self.params[p.name] = float(p.value) if isinstance(self.params[p.name], float) else p.value
+        self.throttle.period_s = self.params["warn_throttle_s"]
+        if self.tracker is None:
+            return  # not configured yet: the values apply at configure
         names = {p.name for p in params}
         if names & GREEDY_PARAMS:
             self.tracker.policy = self._policy()
         self.tracker.step_tolerance_m = self.params["step_tolerance_m"]
         self.tracker.goal_tolerance_m = self.params["goal_tolerance_m"]
         self.tracker.person_change_m = self.params["person_change_m"]
-        self.throttle.period_s = self.params["warn_throttle_s"]
-        if "check_rate_hz" in names:
-            self.timer.cancel()
+        if "check_rate_hz" in names and self.timer is not None:
+            self._entities.remove(self.timer)
             self.destroy_timer(self.timer)
-            self.timer = self.create_timer(1.0 / self.params["check_rate_hz"], self._check_inputs)
+            self.timer = self._own(self.create_timer(1.0 / self.params["check_rate_hz"], self._check_inputs))
 
     # --- inputs ---------------------------------------------------------------------------
 
@@ -206,7 +228,7 @@ class PolicyNode(Node):
         return f"no step goals: {', '.join(missing)} missing or older than {timeout} s"
 
     def _check_inputs(self) -> None:
-        if self.tracker.goal_reached:
+        if not self.active or self.tracker.goal_reached:
             return
         reason = self._stale_reason()
         if reason is not None:
@@ -214,6 +236,8 @@ class PolicyNode(Node):
 
     def _decide(self, t_in: float) -> None:
         """Publish what the tracker decides; ``t_in`` is when the triggering message arrived."""
+        if not self.active:
+            return  # an inactive managed node tracks its inputs but decides nothing
         if self._stale_reason() is not None:
             return  # the timer warns, throttled
         outcome = self.tracker.update(self.params["sigma"])
@@ -252,6 +276,8 @@ class PolicyNode(Node):
     def _publish_plan(self, stamp) -> None:
         """Hand the plan for the current state to the background worker (newest state wins)."""
         tracker = self.tracker
+        if self.planner is None:
+            return
         assert tracker.origin is not None and tracker.goal_xy is not None and tracker.persons is not None
         ox, oy, oyaw = tracker.origin
         self.planner.submit((tracker.policy, np.array([ox, oy]), oyaw, np.array(tracker.goal_xy),
@@ -261,12 +287,31 @@ class PolicyNode(Node):
     def _compute_plan(self, job) -> None:
         policy, origin, yaw, goal, persons, sigma, max_steps, room, stamp = job
         path = predicted_path(policy, origin, yaw, goal, persons, sigma, max_steps, TASK, room)
-        if np.all(np.isfinite(path)):
+        if self.active and np.all(np.isfinite(path)):
             self.plan_pub.publish(conv.path_to_msg(path, self.frame_id, stamp))
 
     def destroy_node(self) -> None:
-        self.planner.close()
+        self._release()
         super().destroy_node()
+
+
+class PolicyNode(PolicyLogic, Node):
+    """The plain node: configured and active from the start."""
+
+    def __init__(self, **node_kwargs: Any) -> None:
+        """:param node_kwargs: passed to rclpy ``Node`` (e.g. ``context``, ``parameter_overrides``)"""
+        super().__init__(NODE_NAME, **node_kwargs)
+        self._start_plain()
+
+
+class PolicyLifecycleNode(ManagedNodeMixin, PolicyLogic, LifecycleNode):
+    """The managed node (``--lifecycle``): parameters at construction, the model at configure,
+    step goals and plans only while active."""
+
+    def __init__(self, **node_kwargs: Any) -> None:
+        """:param node_kwargs: passed to rclpy ``LifecycleNode``"""
+        super().__init__(NODE_NAME, **node_kwargs)
+        self._declare()
 
 
 # The plan thread holds the GIL in slices of this length (s); short slices keep the step
@@ -275,9 +320,9 @@ GIL_SWITCH_INTERVAL_S = 0.0005
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point: ``policy_node [--ros-args ...]``."""
+    """Entry point: ``policy_node [--lifecycle] [--ros-args ...]``."""
     sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
-    return run_node(PolicyNode, NODE_NAME, args)
+    return run_node(PolicyNode, NODE_NAME, args, managed_factory=PolicyLifecycleNode, description=__doc__.split("\n\n")[0])
 
 
 def entry() -> None:

@@ -3,12 +3,14 @@
 Each node lists its parameters as :class:`ParamSpec` rows; :func:`declare_all` declares them
 with ``ParameterDescriptor`` (description, ``FloatingPointRange``/``IntegerRange``, read-only)
 and :func:`make_validator` gives the ``add_on_set_parameters_callback`` that refuses a bad
-value with a reason. :func:`run_node` is the shared ``main()``: ``rclpy.init()``, build, spin,
+value with a reason. :func:`run_node` is the shared ``main()`` (``--lifecycle`` picks the managed
+form, see :mod:`rlslm_ros.ros.lifecycle`): ``rclpy.init()``, build, spin,
 shutdown in ``finally``, and a one-line error with exit code 1 when the node cannot start.
 """
 
 from __future__ import annotations
 
+import argparse
 import gc
 import math
 import sys
@@ -21,8 +23,9 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.utilities import remove_ros_args
 
-__all__ = ["ParamSpec", "NodeStartupError", "declare_all", "make_validator", "run_node"]
+__all__ = ["ParamSpec", "NodeStartupError", "declare_all", "make_validator", "parse_node_args", "run_node"]
 
 # rclpy rejects range values off the step grid; 0 means any value in the range.
 ANY_STEP = 0
@@ -126,13 +129,45 @@ def make_validator(specs: Sequence[ParamSpec]) -> Callable[[list[Parameter]], Se
     return validate
 
 
-def run_node(factory: Callable[[], Node], prog: str, args: Sequence[str] | None = None) -> int:
+def parse_node_args(prog: str, description: str, args: Sequence[str] | None) -> argparse.Namespace:
+    """The node's own (non-ROS) command-line options: ``--lifecycle``.
+
+    :param prog: program name for usage and errors
+    :param description: ``--help`` text
+    :param args: the full argument list as in ``sys.argv`` (program name first, then
+        ``--ros-args ...``); None for sys.argv
+    """
+    argv = list(sys.argv if args is None else args)
+    parser = argparse.ArgumentParser(prog=prog, description=description)
+    parser.add_argument(
+        "--lifecycle",
+        action="store_true",
+        help="run as a managed (lifecycle) node: unconfigured at start, publishing only while active",
+    )
+    return parser.parse_args(remove_ros_args(argv)[1:])
+
+
+def run_node(
+    factory: Callable[[], Node],
+    prog: str,
+    args: Sequence[str] | None = None,
+    managed_factory: Callable[[], Node] | None = None,
+    description: str = "",
+) -> int:
     """Initialise rclpy, build the node, spin it until shutdown; return the exit code.
 
     :param factory: builds the node (after ``rclpy.init``)
     :param prog: program name for the one-line start-up error
-    :param args: command-line arguments (ROS arguments included); None for sys.argv
+    :param args: command-line arguments as in ``sys.argv`` (ROS arguments included); None for sys.argv
+    :param managed_factory: builds the managed (lifecycle) form, chosen by ``--lifecycle``
+    :param description: the node's ``--help`` text
     """
+    options = parse_node_args(prog, description, args)
+    if options.lifecycle:
+        if managed_factory is None:
+            print(f"{prog}: error: --lifecycle is not supported by this node", file=sys.stderr)
+            return 2
+        factory = managed_factory
     rclpy.init(args=args)
     node: Node | None = None
     try:

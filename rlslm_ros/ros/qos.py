@@ -5,6 +5,7 @@ from __future__ import annotations
 from geometry_msgs.msg import PoseStamped
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
+from rclpy.subscription import Subscription
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 __all__ = ["LATCHED_QOS", "LATEST_ONLY_QOS", "STREAM_QOS", "subscribe_goal"]
@@ -22,20 +23,22 @@ LATEST_ONLY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliabili
 STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
 
-def subscribe_goal(node: Node, topic: str, callback) -> None:
+def subscribe_goal(node: Node, topic: str, callback) -> list[Subscription]:
     """Subscribe to a goal topic twice: volatile (RViz, Nav2) and transient_local (latched).
 
     A volatile reader receives no history, so a goal latched before the node started would be
     missed; a transient_local reader cannot match a volatile writer. Both readers share the
     callback, which must be idempotent for a repeated goal. The latched reader's
     incompatible-QoS event is silenced because the volatile reader covers that writer.
+    Returns both subscriptions.
     """
-    node.create_subscription(PoseStamped, topic, callback, LATEST_ONLY_QOS)
-    node.create_subscription(
+    volatile = node.create_subscription(PoseStamped, topic, callback, LATEST_ONLY_QOS)
+    latched = node.create_subscription(
         PoseStamped,
         topic,
         callback,
         LATCHED_QOS,
         event_callbacks=SubscriptionEventCallbacks(incompatible_qos=lambda _event: None),
     )
+    return [volatile, latched]
 
