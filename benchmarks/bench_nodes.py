@@ -7,8 +7,12 @@ domain, loopback only; this process publishes the inputs and listens.
 
 - **Step latency**: the time from a ``/robot_pose`` message that reaches the pending step goal
   to the resulting ``/step_goal``, over ``--steps`` steps with 10 persons (greedy policy,
-  lookahead 2). Target p99 <= 10 ms. Reference, same run: the round trip through an echo node
-  that republishes each ``/robot_pose`` on ``/step_goal`` at once (transport + rclpy only).
+  lookahead 2), each after ``--pace`` seconds of quiet (the robot's travel between steps). Target
+  p99 <= 10 ms. References, same run: the round trip through an echo node that republishes
+  each ``/robot_pose`` on ``/step_goal`` at once (transport + rclpy only), once back to back and
+  once with the same pacing. On a VM whose idle vCPUs halt, waking an idle process costs tens
+  of ms at p99 even for the echo node; the paced echo measures that floor, so the ratio to it
+  is what the node adds.
 - **Costmap**: the default 300x300 grid at 0.05 m with 10 persons that move every message
   (so every tick recomputes), ``rate_hz`` 30. Reports the update time the node logs, the
   received rate and the node's CPU share of one core from ``/proc/<pid>/stat``. Targets
@@ -85,8 +89,10 @@ def percentiles_ms(samples: list[float]) -> dict[str, float]:
     return {"p50_ms": float(np.percentile(arr, 50)), "p99_ms": float(np.percentile(arr, 99)), "n": int(len(arr))}
 
 
-def step_latency(listener: Listener, n_steps: int, start_xy: tuple[float, float], goal_xy: tuple[float, float], persons: np.ndarray, wait_plan: bool) -> list[float]:
-    """Publish robot poses at each received step goal; return the pose -> step_goal latencies (s)."""
+def step_latency(listener: Listener, n_steps: int, start_xy: tuple[float, float], goal_xy: tuple[float, float],
+                 persons: np.ndarray, wait_plan: bool, pace_s: float = 0.0) -> list[float]:
+    """Publish robot poses at each received step goal, ``pace_s`` after it; return the
+    pose -> step_goal latencies (s)."""
     node = listener.node
     robot_pub = node.create_publisher(PoseStamped, "robot_pose", 10)
     persons_pub = node.create_publisher(PoseArray, "persons", 10)
@@ -110,6 +116,7 @@ def step_latency(listener: Listener, n_steps: int, start_xy: tuple[float, float]
             # Each step goal is followed by its plan; wait for all of them so the node is idle,
             # as the robot's travel time between steps would leave it.
             listener.wait_for(lambda: len(listener.messages(plan_key)) >= len(listener.messages(key)), WAIT_S)
+        time.sleep(pace_s)
         seen = len(listener.messages(key))
         last = listener.messages(key)[-1]
         t_send = time.monotonic()
@@ -121,7 +128,7 @@ def step_latency(listener: Listener, n_steps: int, start_xy: tuple[float, float]
     return latencies
 
 
-def bench_steps(n_steps: int, tmp: Path) -> dict:
+def bench_steps(n_steps: int, tmp: Path, pace_s: float) -> dict:
     domain = random_domain()
     procs = Processes(tmp, ros_env(domain))
     listener = Listener(domain, "bench_steps")
@@ -130,18 +137,20 @@ def bench_steps(n_steps: int, tmp: Path) -> dict:
     try:
         echo = procs.start("echo", ["-c", ECHO_SOURCE])
         ref = step_latency(listener, n_steps, (1.0, 7.5), (900.0, 7.5), persons, wait_plan=False)
+        ref_paced = step_latency(listener, n_steps, (1.0, 7.5), (900.0, 7.5), persons, wait_plan=False, pace_s=pace_s)
         procs.stop(echo)
         procs.start(
             "policy",
             ["-m", "rlslm_ros.nodes.policy_node", "--ros-args", "-p", "model_path:=''", "-p", "room_width_m:=1000.0",
              "-p", "input_timeout_s:=30.0", "--log-level", "policy_node:=debug"],
         )
-        lat = step_latency(listener, n_steps, (1.0, 7.5), (900.0, 7.5), persons, wait_plan=True)
+        lat = step_latency(listener, n_steps, (1.0, 7.5), (900.0, 7.5), persons, wait_plan=True, pace_s=pace_s)
     finally:
         procs.stop_all()
         listener.close()
     decisions = [float(v) * 1e-3 for v in re.findall(r"step decision ([0-9.]+) ms", procs.log("policy"))]
-    return {"policy": percentiles_ms(lat), "echo_reference": percentiles_ms(ref), "in_node_decision": percentiles_ms(decisions[1:])}
+    return {"policy": percentiles_ms(lat), "echo_reference": percentiles_ms(ref), "echo_paced_reference": percentiles_ms(ref_paced),
+            "in_node_decision": percentiles_ms(decisions[1:]), "pace_s": pace_s}
 
 
 def bench_costmap(seconds: float, tmp: Path, rate_hz: float) -> dict:
@@ -221,20 +230,22 @@ def bare_field_ms(repeats: int = 50) -> float:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=300, help="step goals to time (default 300)")
+    parser.add_argument("--pace", type=float, default=0.1, help="quiet time before each timed robot_pose (default 0.1 s)")
     parser.add_argument("--seconds", type=float, default=10.0, help="costmap measuring window (default 10 s)")
     parser.add_argument("--json", type=Path, default=None, help="also write the figures as JSON")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix="bench_nodes_") as tmp_name:
         tmp = Path(tmp_name)
-        steps = bench_steps(args.steps, tmp)
+        steps = bench_steps(args.steps, tmp, args.pace)
         costmap = bench_costmap(args.seconds, tmp, COSTMAP_RATE_HZ)
         costmap_max = bench_costmap(args.seconds, tmp, 1000.0)
     bare = bare_field_ms()
-    pol, echo = steps["policy"], steps["echo_reference"]
+    pol, echo, paced = steps["policy"], steps["echo_reference"], steps["echo_paced_reference"]
     print(f"step latency robot_pose -> step_goal ({pol['n']} steps, {N_PERSONS} persons, greedy lookahead 2):")
     print(f"  policy_node  p50 {pol['p50_ms']:.2f} ms  p99 {pol['p99_ms']:.2f} ms   (target p99 <= 10 ms)")
-    print(f"  echo node    p50 {echo['p50_ms']:.2f} ms  p99 {echo['p99_ms']:.2f} ms   (reference: transport only)")
-    print(f"  ratio        p50 {pol['p50_ms'] / echo['p50_ms']:.1f}x  p99 {pol['p99_ms'] / echo['p99_ms']:.1f}x")
+    print(f"  echo node    p50 {echo['p50_ms']:.2f} ms  p99 {echo['p99_ms']:.2f} ms   (reference: transport only, back to back)")
+    print(f"  echo, paced  p50 {paced['p50_ms']:.2f} ms  p99 {paced['p99_ms']:.2f} ms   (reference: transport only, {args.pace:g} s quiet before each)")
+    print(f"  ratio to the paced echo: p50 {pol['p50_ms'] / paced['p50_ms']:.2f}x  p99 {pol['p99_ms'] / paced['p99_ms']:.2f}x")
     dec = steps["in_node_decision"]
     print(f"  in-node decision (callback entry -> publish, from the node's debug log): p50 {dec['p50_ms']:.2f} ms  p99 {dec['p99_ms']:.2f} ms")
     for c in (costmap, costmap_max):
@@ -246,6 +257,7 @@ def main() -> int:
         print(f"  ratio update p50 / bare comfort_field {bare:.2f} ms: {c['update_ms_p50'] / bare:.2f}x")
     print(
         "targets: p99 step latency <= 10 ms: " + ("met" if pol["p99_ms"] <= 10 else "MISSED")
+        + (" (the paced echo node alone: {:.1f} ms)".format(paced["p99_ms"]))
         + f"; costmap >= 30 Hz with <= 50% of one core: "
         + ("met" if costmap["published_hz"] >= 29.5 and costmap["cpu_share_of_one_core"] <= 0.5 else "MISSED")
     )
