@@ -3,7 +3,13 @@
 Pure functions: they need the message packages but not ``rclpy.init()``. Functions that read a
 message return a :class:`Converted` holding either the value or a one-line reason for rejecting
 the message (NaN/inf, a zero quaternion, a wrong frame, huge coordinates), so that a node logs
-and skips bad input instead of raising.
+and skips bad input instead of raising. An accepted value is all-finite, every coordinate within
+:data:`MAX_ABS_COORDINATE_M` and every yaw in (-pi, pi].
+
+Functions that build a message refuse a NaN or inf input with ``ValueError`` instead of
+publishing it; they never clamp, since a silently moved goal or person is worse than an error.
+Nodes only pass them values that came through the readers above, so the error marks a bug.
+See docs/robustness.md for the behaviour of each node on hostile input.
 
 Conventions (DESIGN.md sections 1 and 7): REP-103, metres and radians, one fixed frame (``map``
 by default); a person or robot pose carries its yaw in a planar quaternion.
@@ -28,6 +34,7 @@ __all__ = [
     "MAX_ABS_COORDINATE_M",
     "QUATERNION_ZERO_NORM",
     "COST_MAX",
+    "MAX_STAMP_S",
     "normalise_frame",
     "check_frame",
     "yaw_to_quaternion",
@@ -55,6 +62,10 @@ MAX_ABS_COORDINATE_M = 1.0e6
 QUATERNION_ZERO_NORM = 1.0e-3
 # OccupancyGrid cost of a saturated cell (nav_msgs convention: 0..100, -1 unknown).
 COST_MAX = 100
+# builtin_interfaces/Time.sec is an int32: the latest representable stamp (s).
+MAX_STAMP_S = 2**31 - 1
+# OccupancyGrid resolution is a float32: the largest finite cell size it can carry (m).
+FLOAT32_MAX = float(np.finfo(np.float32).max)
 # Person arrow markers (m): long enough to see the facing direction in RViz.
 MARKER_ARROW_LENGTH_M = 0.6
 MARKER_ARROW_WIDTH_M = 0.12
@@ -86,9 +97,15 @@ def _reject(reason: str) -> Converted[Any]:
 def time_to_msg(seconds: float) -> Time:
     """A ``builtin_interfaces/Time`` from seconds (since the epoch or any clock origin).
 
-    :param seconds: time (s), >= 0
+    :param seconds: time (s), finite and at most :data:`MAX_STAMP_S`; negative times give 0
+    :raises ValueError: on NaN, inf, or a time beyond the int32 seconds of the message
     """
-    nanoseconds = max(int(round(float(seconds) * NANOSECONDS_PER_SECOND)), 0)
+    value = float(seconds)
+    if not math.isfinite(value) or value >= MAX_STAMP_S + 1:
+        raise ValueError(f"a stamp must be finite and below {MAX_STAMP_S + 1} s, got {seconds!r}")
+    if value <= 0.0:
+        return Time()  # before the clock origin; also keeps -1e300 from overflowing below
+    nanoseconds = int(round(value * NANOSECONDS_PER_SECOND))
     return Time(sec=nanoseconds // NANOSECONDS_PER_SECOND, nanosec=nanoseconds % NANOSECONDS_PER_SECOND)
 
 
@@ -97,8 +114,11 @@ def _header(frame_id: str, stamp: Time | None) -> Header:
 
 
 def normalise_frame(frame_id: str) -> str:
-    """A frame name without the leading slash ROS 1 tools add (``/map`` means ``map``)."""
-    return frame_id.lstrip("/")
+    """A frame name without the one leading slash ROS 1 tools add (``/map`` means ``map``).
+
+    Only one slash is removed: ``//map`` is a malformed name, not ``map``.
+    """
+    return frame_id[1:] if frame_id.startswith("/") else frame_id
 
 
 def check_frame(frame_id: str, expected_frame: str) -> str | None:
@@ -131,18 +151,22 @@ def yaw_from_quaternion(q: Quaternion) -> Converted[float]:
     rejected; roll and pitch, if any, are ignored (the heading of the rotated +x axis in the
     plane is returned).
     """
-    comps = (q.x, q.y, q.z, q.w)
+    comps = (float(q.x), float(q.y), float(q.z), float(q.w))
     if not all(math.isfinite(c) for c in comps):
         return _reject("quaternion has a NaN or inf component")
-    norm = math.sqrt(sum(c * c for c in comps))
+    # Scaled by the largest component first, so that components near 1e308 cannot overflow.
+    scale = max(abs(c) for c in comps)
+    scaled_norm = math.hypot(*(c / scale for c in comps)) if scale > 0.0 else 0.0
+    norm = scale * scaled_norm
     if norm < QUATERNION_ZERO_NORM:
         return _reject(f"quaternion norm {norm:.3g} is ~zero: no orientation")
-    x, y, z, w = (c / norm for c in comps)
+    x, y, z, w = (c / scale / scaled_norm for c in comps)
     siny = 2.0 * (w * z + x * y)
     cosy = 1.0 - 2.0 * (y * y + z * z)
     if abs(siny) < 1e-12 and abs(cosy) < 1e-12:
         return _reject("quaternion points the x axis straight up or down: no planar yaw")
-    return Converted(math.atan2(siny, cosy))
+    yaw = math.atan2(siny, cosy)
+    return Converted(math.pi if yaw <= -math.pi else yaw)  # atan2 gives -pi for a -0.0 sine
 
 
 def _check_xy(x: float, y: float, what: str) -> str | None:
@@ -153,26 +177,37 @@ def _check_xy(x: float, y: float, what: str) -> str | None:
     return None
 
 
+def _require_finite_xy(x_m: float, y_m: float, what: str) -> tuple[float, float]:
+    x, y = float(x_m), float(y_m)
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise ValueError(f"{what} must be finite (no NaN or inf), got ({x_m!r}, {y_m!r})")
+    return x, y
+
+
 def pose_to_msg(x_m: float, y_m: float, yaw_rad: float) -> Pose:
     """A planar ``geometry_msgs/Pose`` (z = 0).
 
-    :param x_m: x (m)
-    :param y_m: y (m)
-    :param yaw_rad: yaw (rad)
+    :param x_m: x (m), finite
+    :param y_m: y (m), finite
+    :param yaw_rad: yaw (rad), finite
+    :raises ValueError: on a NaN or inf value (never published)
     """
-    return Pose(position=Point(x=float(x_m), y=float(y_m), z=0.0), orientation=yaw_to_quaternion(yaw_rad))
+    x, y = _require_finite_xy(x_m, y_m, "a pose position")
+    return Pose(position=Point(x=x, y=y, z=0.0), orientation=yaw_to_quaternion(yaw_rad))
 
 
 def pose_from_msg(pose: Pose, what: str = "pose") -> Converted[tuple[float, float, float]]:
-    """(x (m), y (m), yaw (rad)) of a Pose; z is ignored (the plane is z = 0).
+    """(x (m), y (m), yaw (rad)) of a Pose; a finite z is ignored (the plane is z = 0).
 
-    :param pose: the pose
+    :param pose: the pose; a NaN or inf anywhere, z included, marks it corrupt
     :param what: how the pose is named in a rejection reason
     """
     x, y = float(pose.position.x), float(pose.position.y)
     reason = _check_xy(x, y, what)
     if reason is not None:
         return _reject(reason)
+    if not math.isfinite(float(pose.position.z)):
+        return _reject(f"{what} has a NaN or inf z coordinate")
     yaw = yaw_from_quaternion(pose.orientation)
     if not yaw.ok:
         return _reject(f"{what}: {yaw.reason}")
@@ -182,11 +217,12 @@ def pose_from_msg(pose: Pose, what: str = "pose") -> Converted[tuple[float, floa
 def pose_to_stamped(x_m: float, y_m: float, yaw_rad: float, frame_id: str, stamp: Time | None = None) -> PoseStamped:
     """A ``geometry_msgs/PoseStamped`` in ``frame_id``.
 
-    :param x_m: x (m)
-    :param y_m: y (m)
-    :param yaw_rad: yaw (rad)
+    :param x_m: x (m), finite
+    :param y_m: y (m), finite
+    :param yaw_rad: yaw (rad), finite
     :param frame_id: header frame
     :param stamp: header time (default zero)
+    :raises ValueError: on a NaN or inf value (never published)
     """
     return PoseStamped(header=_header(frame_id, stamp), pose=pose_to_msg(x_m, y_m, yaw_rad))
 
@@ -203,6 +239,18 @@ def pose_from_stamped(msg: PoseStamped, expected_frame: str) -> Converted[tuple[
     return pose_from_msg(msg.pose)
 
 
+def _persons_out(persons: Any) -> np.ndarray:
+    """Persons to publish as a finite (k, 3) array, or ValueError."""
+    arr = np.asarray(persons, dtype=np.float64)
+    if arr.size == 0:
+        return np.zeros((0, 3))
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"persons must have shape (k, 3), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError("persons must be finite (no NaN or inf)")
+    return arr
+
+
 def persons_to_pose_array(persons: Any, frame_id: str, stamp: Time | None = None) -> PoseArray:
     """A PoseArray with one pose per person.
 
@@ -211,9 +259,7 @@ def persons_to_pose_array(persons: Any, frame_id: str, stamp: Time | None = None
     :param stamp: header time (default zero)
     :raises ValueError: on a wrong shape or non-finite values
     """
-    arr = np.asarray(persons, dtype=np.float64).reshape(-1, 3) if np.size(persons) else np.zeros((0, 3))
-    if not np.all(np.isfinite(arr)):
-        raise ValueError("persons must be finite (no NaN or inf)")
+    arr = _persons_out(persons)
     return PoseArray(header=_header(frame_id, stamp), poses=[pose_to_msg(x, y, yaw) for x, y, yaw in arr])
 
 
@@ -301,7 +347,8 @@ def field_to_cost(field: Any, saturation: float) -> np.ndarray:
     if not (math.isfinite(sat) and sat > 0):
         raise ValueError(f"saturation must be a finite number > 0, got {saturation!r}")
     f = np.nan_to_num(np.asarray(field, dtype=np.float64), nan=sat, posinf=sat, neginf=0.0)
-    scaled = np.rint(np.clip(f, 0.0, sat) * (COST_MAX / sat))
+    # Divide before scaling: COST_MAX / sat overflows to inf for a subnormal saturation.
+    scaled = np.rint(np.clip(f, 0.0, sat) / sat * COST_MAX)
     return np.clip(scaled, 0, COST_MAX).astype(np.int8)
 
 
@@ -316,15 +363,17 @@ def field_to_occupancy(
     """An OccupancyGrid from a field of shape (height, width), row 0 at ``origin_xy_m``'s y.
 
     :param field: the summed F' at cell centres, shape (ny, nx), row-major as OccupancyGrid
-    :param origin_xy_m: the lower-left corner of cell (0, 0) (m)
-    :param resolution_m: cell size (m), > 0
+    :param origin_xy_m: the lower-left corner of cell (0, 0) (m), finite
+    :param resolution_m: cell size (m), > 0 and within float32 range (the message field's type)
     :param saturation: F value mapped to cost 100 (see :func:`field_to_cost`)
     :param frame_id: header frame
     :param stamp: header and map-load time
+    :raises ValueError: on a bad resolution, saturation, origin or field shape
     """
     res = float(resolution_m)
-    if not (math.isfinite(res) and res > 0):
-        raise ValueError(f"resolution_m must be a finite number > 0, got {resolution_m!r}")
+    if not (math.isfinite(res) and 0 < res <= FLOAT32_MAX and np.float32(res) > 0):
+        raise ValueError(f"resolution_m must be a float32-representable number > 0, got {resolution_m!r}")
+    origin_x_m, origin_y_m = _require_finite_xy(origin_xy_m[0], origin_xy_m[1], "the grid origin")
     cost = field_to_cost(field, saturation)
     if cost.ndim != 2:
         raise ValueError(f"field must be 2-D (height, width), got shape {cost.shape}")
@@ -332,7 +381,7 @@ def field_to_occupancy(
     msg.info.map_load_time = msg.header.stamp
     msg.info.resolution = res
     msg.info.height, msg.info.width = int(cost.shape[0]), int(cost.shape[1])
-    msg.info.origin = pose_to_msg(float(origin_xy_m[0]), float(origin_xy_m[1]), 0.0)
+    msg.info.origin = pose_to_msg(origin_x_m, origin_y_m, 0.0)
     # array('b') from raw bytes: assigning a numpy array or list element by element is ~100x slower.
     msg.data = array.array("b", np.ascontiguousarray(cost).tobytes())
     return msg
@@ -349,8 +398,9 @@ def persons_to_markers(persons: Any, frame_id: str, stamp: Time | None = None) -
     :param persons: shape (k, 3): x (m), y (m), yaw (rad); finite
     :param frame_id: header frame
     :param stamp: header time
+    :raises ValueError: on a wrong shape or non-finite values
     """
-    arr = np.asarray(persons, dtype=np.float64).reshape(-1, 3) if np.size(persons) else np.zeros((0, 3))
+    arr = _persons_out(persons)
     header = _header(frame_id, stamp)
     markers = [Marker(header=header, ns=MARKER_NAMESPACE, action=Marker.DELETEALL)]
     for i, (x, y, yaw) in enumerate(arr):

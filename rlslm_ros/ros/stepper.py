@@ -19,6 +19,7 @@ import numpy as np
 
 from rlslm_ros.core.params import TaskParams
 from rlslm_ros.core.policy import StepPolicy
+from rlslm_ros.ros.input_checks import GOAL_PERSON_CLEARANCE_M, goal_blocked_reason
 
 __all__ = ["StepEvent", "StepOutcome", "StepTracker"]
 
@@ -29,14 +30,22 @@ class StepEvent(Enum):
     NONE = "none"  # nothing to publish
     STEP = "step"  # publish a (new or re-chosen) step goal
     GOAL_REACHED = "goal_reached"  # the robot is within goal_tolerance_m; log once, then stop
+    HOLD = "hold"  # a person stands on the goal: no step goal; warn (throttled) with the reason
 
 
 @dataclass(frozen=True)
 class StepOutcome:
-    """:param event: the decision; :param step: (x (m), y (m), yaw (rad)) for ``STEP``"""
+    """:param event: the decision; :param step: (x (m), y (m), yaw (rad)) for ``STEP``;
+    :param reason: why the chain holds, for ``HOLD``"""
 
     event: StepEvent
     step: tuple[float, float, float] | None = None
+    reason: str | None = None
+
+
+def _require_finite(what: str, *values: float) -> None:
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError(f"{what} must be finite (no NaN or inf), got {values!r}")
 
 
 @dataclass
@@ -49,6 +58,7 @@ class StepTracker:
     :param goal_tolerance_m: the robot has reached the goal within this distance (m)
     :param person_change_m: persons moved this far (m) count as changed inputs
     :param person_change_rad: persons turned this far (rad) count as changed inputs
+    :param goal_clearance_m: a person this close to the goal (m) holds the chain
     """
 
     policy: StepPolicy
@@ -57,6 +67,7 @@ class StepTracker:
     goal_tolerance_m: float = 0.1
     person_change_m: float = 0.05
     person_change_rad: float = 0.1
+    goal_clearance_m: float = GOAL_PERSON_CLEARANCE_M
     goal_xy: np.ndarray | None = None
     persons: np.ndarray | None = None
     robot: tuple[float, float, float] | None = None
@@ -66,7 +77,8 @@ class StepTracker:
     _planned_persons: np.ndarray | None = field(default=None, repr=False)
 
     def set_goal(self, x_m: float, y_m: float) -> bool:
-        """A goal (m); True when it differs from the current one (the chain then restarts)."""
+        """A goal (m), finite; True when it differs from the current one (the chain then restarts)."""
+        _require_finite("a goal", float(x_m), float(y_m))
         new = np.array([x_m, y_m], dtype=np.float64)
         if self.goal_xy is not None and np.allclose(new, self.goal_xy, atol=1e-6):
             return False
@@ -76,11 +88,15 @@ class StepTracker:
         return True
 
     def set_persons(self, persons: np.ndarray) -> None:
-        """The latest persons, shape (k, 3)."""
-        self.persons = np.asarray(persons, dtype=np.float64).reshape(-1, 3)
+        """The latest persons, shape (k, 3), finite."""
+        arr = np.asarray(persons, dtype=np.float64).reshape(-1, 3)
+        if not np.all(np.isfinite(arr)):
+            raise ValueError("persons must be finite (no NaN or inf)")
+        self.persons = arr
 
     def set_robot(self, x_m: float, y_m: float, yaw_rad: float) -> None:
-        """The latest robot pose (m, rad)."""
+        """The latest robot pose (m, rad), finite."""
+        _require_finite("a robot pose", float(x_m), float(y_m), float(yaw_rad))
         self.robot = (float(x_m), float(y_m), float(yaw_rad))
 
     def _persons_changed(self) -> bool:
@@ -102,6 +118,8 @@ class StepTracker:
         if float(np.hypot(*to_goal)) < self.task.step_length_m:
             return float(self.goal_xy[0]), float(self.goal_xy[1]), math.atan2(to_goal[1], to_goal[0])
         yaw = float(self.policy.next_yaw(origin_xy, oyaw, self.goal_xy, self.persons, sigma))
+        if not math.isfinite(yaw):
+            raise ValueError(f"the policy returned a non-finite heading {yaw!r}")
         length = self.task.step_length_m
         return ox + length * math.cos(yaw), oy + length * math.sin(yaw), yaw
 
@@ -118,6 +136,11 @@ class StepTracker:
             self.goal_reached = True
             self.origin = self.step = None
             return StepOutcome(StepEvent.GOAL_REACHED)
+        blocked = goal_blocked_reason(self.goal_xy, self.persons, self.goal_clearance_m)
+        if blocked is not None:
+            # Restart from the robot when the person leaves; the old chain may be stale by then.
+            self.origin = self.step = None
+            return StepOutcome(StepEvent.HOLD, reason=f"goal ({self.goal_xy[0]:.2f}, {self.goal_xy[1]:.2f}) {blocked}")
         if self.step is not None:
             gap = math.hypot(self.step[0] - rx, self.step[1] - ry)
             if gap <= self.step_tolerance_m:
