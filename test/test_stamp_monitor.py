@@ -99,11 +99,17 @@ def test_header_objects_and_the_default_clock():
 
 
 @pytest.mark.parametrize("bad", [-0.1, float("nan"), float("inf"), "1"])
-def test_tolerances_are_checked(bad):
-    with pytest.raises(ValueError, match="tolerance_s must be a finite number >= 0"):
+def test_backward_tolerance_is_checked(bad):
+    with pytest.raises(ValueError, match="backward_tolerance_s must be a finite number >= 0"):
         StampMonitor(backward_tolerance_s=bad)
-    with pytest.raises(ValueError, match="forward_tolerance_s"):
+
+
+@pytest.mark.parametrize("bad", [-0.1, float("nan"), "1"])
+def test_forward_tolerance_is_checked_and_inf_turns_it_off(bad):
+    with pytest.raises(ValueError, match="forward_tolerance_s must be a number >= 0"):
         StampMonitor(forward_tolerance_s=bad)
+    off = StampMonitor(forward_tolerance_s=float("inf"))
+    assert off.check("/t", T0_NS, 0.0) is None and off.check("/t", T0_NS + 10**6 * NS_PER_S, 0.1) is None
 
 
 @given(st.lists(st.integers(min_value=1, max_value=10**12), min_size=2, max_size=40))

@@ -2,13 +2,24 @@
 
 Messages are stored CDR-serialised with the ROS 2 Jazzy message definitions of the rosbags
 typestore, so ``rclpy.serialization.deserialize_message`` reads them back.
+
+Message order: rosbags (like rosbag2) reads an indexed MCAP file in log-time order, whatever
+order the messages were written in, and reads a bag's storage files one after another. So
+within one file bag time never goes back; it can go back only where a new file starts, as in a
+split rosbag2 bag whose recording clock stepped back between two files. :func:`write_bag`
+with ``keep_order`` writes exactly such a bag: the given order is kept by starting a new
+storage file (``<bag>_0.mcap``, ``<bag>_1.mcap``, ...) at every step back in time.
 """
 
 from __future__ import annotations
 
+import shutil
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Iterator
+from typing import Any, Iterable, Iterator
+
+from ruamel.yaml import YAML
 
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
@@ -65,6 +76,7 @@ def write_bag(
     messages: Iterable[RawMessage],
     topic_qos: dict[str, Qos] | None = None,
     custom_data: dict[str, str] | None = None,
+    keep_order: bool = False,
 ) -> Path:
     """Write messages to a new MCAP bag directory.
 
@@ -72,19 +84,50 @@ def write_bag(
     :param messages: in any order; topics are registered on first sight
     :param topic_qos: offered QoS per topic (default reliable, volatile, depth 10)
     :param custom_data: string key/values stored in the bag metadata
+    :param keep_order: keep the given order instead of sorting by time: every step back in
+        time starts a new storage file, so readers see the step (see the module docstring)
     :raises FileExistsError: when ``path`` exists
     """
     out = Path(path)
     if out.exists():
         raise FileExistsError(f"bag {str(out)!r} already exists; choose a new --out")
-    topic_qos = topic_qos or {}
+    ordered = list(messages) if keep_order else sorted(messages, key=lambda m: m.timestamp_ns)
+    segments = _monotonic_runs(ordered)
+    if len(segments) <= 1:
+        _write_one(out, ordered, topic_qos or {}, custom_data or {})
+        return out
+    with tempfile.TemporaryDirectory(dir=out.parent, prefix=f".{out.name}.") as tmp:
+        parts = []
+        for k, segment in enumerate(segments):
+            part = Path(tmp) / f"{out.name}_{k}"
+            _write_one(part, segment, topic_qos or {}, custom_data or {})
+            parts.append(part)
+        out.mkdir()
+        for part in parts:
+            shutil.move(str(part / f"{part.name}.mcap"), str(out / f"{part.name}.mcap"))
+        _write_merged_metadata(out, [part / "metadata.yaml" for part in parts])
+    return out
+
+
+def _monotonic_runs(messages: list[RawMessage]) -> list[list[RawMessage]]:
+    """Split at every step back in time: each run has non-decreasing timestamps."""
+    runs: list[list[RawMessage]] = []
+    for msg in messages:
+        if not runs or msg.timestamp_ns < runs[-1][-1].timestamp_ns:
+            runs.append([])
+        runs[-1].append(msg)
+    return runs
+
+
+def _write_one(out: Path, messages: list[RawMessage], topic_qos: dict[str, Qos], custom_data: dict[str, str]) -> None:
+    """One single-file bag, messages in the given (non-decreasing) order."""
     connections = {}
     writer = Writer(out, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
     writer.open()
     try:
-        for key, value in (custom_data or {}).items():
+        for key, value in custom_data.items():
             writer.set_custom_data(key, value)
-        for msg in sorted(messages, key=lambda m: m.timestamp_ns):
+        for msg in messages:
             if msg.topic not in connections:
                 connections[msg.topic] = writer.add_connection(
                     msg.topic,
@@ -97,11 +140,39 @@ def write_bag(
         writer.close()
         raise
     writer.close()
-    return out
+
+
+def _write_merged_metadata(out: Path, parts: list[Path]) -> None:
+    """``metadata.yaml`` of a multi-file bag from the single-file bags' metadata, in file order."""
+    yaml = YAML(typ="safe")
+    yaml.default_flow_style = False
+    infos = [yaml.load(p.read_text(encoding="utf-8"))["rosbag2_bagfile_information"] for p in parts]
+    files = [f for info in infos for f in info["files"]]
+    start_ns = min(f["starting_time"]["nanoseconds_since_epoch"] for f in files)
+    end_ns = max(f["starting_time"]["nanoseconds_since_epoch"] + f["duration"]["nanoseconds"] for f in files)
+    topics: dict[str, dict[str, Any]] = {}
+    for info in infos:
+        for entry in info["topics_with_message_count"]:
+            name = entry["topic_metadata"]["name"]
+            if name in topics:
+                topics[name]["message_count"] += entry["message_count"]
+            else:
+                topics[name] = dict(entry)
+    merged = dict(infos[0])
+    merged.update(
+        relative_file_paths=[f["path"] for f in files],
+        files=files,
+        starting_time={"nanoseconds_since_epoch": start_ns},
+        duration={"nanoseconds": end_ns - start_ns},
+        message_count=sum(f["message_count"] for f in files),
+        topics_with_message_count=list(topics.values()),
+    )
+    with open(out / "metadata.yaml", "w", encoding="utf-8") as stream:
+        yaml.dump({"rosbag2_bagfile_information": merged}, stream)
 
 
 def read_bag(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[RawMessage]:
-    """The bag's messages in time order.
+    """The bag's messages: file by file, in time order within each file (module docstring).
 
     :param path: bag directory
     :param topics: only these topics (None: all)

@@ -7,6 +7,12 @@ their constant velocities, bouncing off the walls as in the perception stub), ``
 
 ``bad_messages`` adds, on ``/persons``, three messages a node must log and skip: a NaN
 position, a zero quaternion and a wrong frame (``odom``), at 1/4, 1/2 and 3/4 of the duration.
+
+``clock_jump_s`` makes the recording clock step back that many seconds halfway through: every
+message from then on has its bag time and header stamp that much earlier, while the persons
+keep moving in real time. The bag is written in recording order, so the second half goes into
+a second storage file, as in a split rosbag2 bag (:func:`rlslm_ros.bag.bagio.write_bag`); a
+reader then meets bag time and header stamps going back once.
 """
 
 from __future__ import annotations
@@ -116,8 +122,9 @@ def scenario_messages(
     robot_speed_mps: float = 1.0,
     bad_messages: bool = False,
     start_ns: int = DEFAULT_START_NS,
+    clock_jump_s: float = 0.0,
 ) -> list[RawMessage]:
-    """The messages of a scenario bag, time-ordered.
+    """The messages of a scenario bag in recording order (time order unless the clock jumps).
 
     :param scenario: persons (with velocities), goal and frame
     :param duration_s: bag length (s), > 0
@@ -126,10 +133,13 @@ def scenario_messages(
     :param robot_speed_mps: robot speed along the path (m/s), > 0
     :param bad_messages: add the three bad ``/persons`` messages
     :param start_ns: time of the first message (ns)
+    :param clock_jump_s: halfway through, the clock steps back this much (s), >= 0
     """
     for name, value in (("duration_s", duration_s), ("rate_hz", rate_hz), ("robot_speed_mps", robot_speed_mps)):
         if not (math.isfinite(value) and value > 0):
             raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+    if not (math.isfinite(clock_jump_s) and clock_jump_s >= 0):
+        raise ValueError(f"clock_jump_s must be a finite number >= 0, got {clock_jump_s!r}")
     period_ns = int(round(NS_PER_S / rate_hz))
     count = int(math.floor(duration_s * rate_hz + 1e-9)) + 1  # both ends included
     frame = scenario.frame_id
@@ -159,7 +169,20 @@ def scenario_messages(
             t_ns = start_ns + i * period_ns
             out.append(RawMessage(ROBOT_TOPIC, POSE_STAMPED, t_ns, _pose_stamped(t_ns, frame, samples[k][0], samples[k][1], yaw)))
     out.sort(key=lambda m: (m.timestamp_ns, m.topic))
+    if clock_jump_s > 0:
+        jump_ns = int(round(clock_jump_s * NS_PER_S))
+        jump_at_ns = start_ns + (count // 2) * period_ns
+        # Re-stamp in recording order: from the jump on, bag time and header.stamp are earlier.
+        out = [_restamp(m, -jump_ns) if m.timestamp_ns >= jump_at_ns else m for m in out]
     return out
+
+
+def _restamp(msg: RawMessage, shift_ns: int) -> RawMessage:
+    """The message with bag time and header stamp shifted by ``shift_ns``."""
+    body = TYPESTORE.deserialize_cdr(msg.data, msg.msgtype)
+    t_ns = msg.timestamp_ns + shift_ns
+    body.header.stamp = _stamp(t_ns)
+    return RawMessage(msg.topic, msg.msgtype, t_ns, bytes(TYPESTORE.serialize_cdr(body, msg.msgtype)))
 
 
 def record_scenario(
@@ -170,6 +193,7 @@ def record_scenario(
     robot_path: Any = None,
     robot_speed_mps: float = 1.0,
     bad_messages: bool = False,
+    clock_jump_s: float = 0.0,
 ) -> Path:
     """Write :func:`scenario_messages` to an MCAP bag; the scenario YAML goes in its metadata.
 
@@ -180,7 +204,12 @@ def record_scenario(
     :param robot_path: (n, 2) robot path (m) or None
     :param robot_speed_mps: robot speed along the path (m/s)
     :param bad_messages: add the three bad ``/persons`` messages
+    :param clock_jump_s: halfway through, the recording clock steps back this much (s)
     """
-    messages = scenario_messages(scenario, duration_s, rate_hz, robot_path, robot_speed_mps, bad_messages)
+    messages = scenario_messages(
+        scenario, duration_s, rate_hz, robot_path, robot_speed_mps, bad_messages, clock_jump_s=clock_jump_s
+    )
     custom = {"rlslm.scenario": json.dumps(scenario.to_dict(), sort_keys=True), "rlslm.bad_messages": str(bool(bad_messages)).lower()}
-    return write_bag(out, messages, {GOAL_TOPIC: qos(depth=1, transient_local=True)}, custom)
+    if clock_jump_s > 0:
+        custom["rlslm.clock_jump_s"] = f"{clock_jump_s:g}"
+    return write_bag(out, messages, {GOAL_TOPIC: qos(depth=1, transient_local=True)}, custom, keep_order=True)

@@ -2,9 +2,13 @@
 
 Subcommands:
   record-scenario FILE --out BAG   write a scenario's persons, goal (and robot path) as a bag
-  info BAG                         list topics, types, counts and duration
+  info BAG                         list topics, types, counts, duration and steps back in time
   play BAG [--rate R] [--loop]     publish a bag's messages with their timing (rclpy)
+           [--clock [HZ]]          ... and /clock from bag time, for nodes with use_sim_time
   record-topics --out BAG          record live topics to a bag (rclpy), e.g. "every topic" of a run
+
+``play`` warns when bag time or a topic's header stamp goes back and keeps playing (see
+:mod:`rlslm_ros.bag.timing` for the rule); ``--loop`` restarts without a warning.
 """
 
 from __future__ import annotations
@@ -19,6 +23,8 @@ from rlslm_ros.cli.common import run_cli
 
 # Arguments after this marker go to rclpy (remappings, parameters).
 ROS_ARGS = "--ros-args"
+# /clock rate of a bare --clock, as ros2 bag play's default (Hz).
+DEFAULT_CLOCK_HZ = 40.0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -36,6 +42,10 @@ def build_parser() -> argparse.ArgumentParser:
     rec.add_argument(
         "--bad-messages", action="store_true", help="add a NaN pose, a zero quaternion and a wrong frame on /persons"
     )
+    rec.add_argument(
+        "--clock-jump-s", type=float, default=0.0,
+        help="halfway through, the recording clock steps back this many seconds (bag time and header stamps)",
+    )
 
     info = sub.add_parser("info", help="list a bag's topics")
     info.add_argument("bag", type=Path)
@@ -47,6 +57,14 @@ def build_parser() -> argparse.ArgumentParser:
     play.add_argument("--topics", nargs="+", default=None, help="only these topics")
     play.add_argument("--start-delay-s", type=float, default=1.0, help="wait for discovery first (default 1 s)")
     play.add_argument("--hold-s", type=float, default=0.0, help="keep latched topics alive this long after the end")
+    play.add_argument(
+        "--clock", type=float, nargs="?", const=DEFAULT_CLOCK_HZ, default=None, metavar="HZ",
+        help=f"publish /clock from bag time at HZ (default {DEFAULT_CLOCK_HZ:g}) for nodes with use_sim_time",
+    )
+    play.add_argument(
+        "--max-gap-s", type=float, default=None,
+        help="shorten forward jumps in bag time longer than this (bag s), with a warning (default: play gaps as recorded)",
+    )
 
     rt = sub.add_parser("record-topics", help="record live topics to a bag (Ctrl-C or --duration-s ends it)")
     rt.add_argument("--out", type=Path, required=True, help="new bag directory")
@@ -69,27 +87,31 @@ def _record_scenario(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.file, args.name)
     robot_path = load_robot_path(args.robot_path) if args.robot_path is not None else None
     out = record_scenario(
-        scenario, args.out, args.duration_s, args.rate_hz, robot_path, args.robot_speed_mps, args.bad_messages
+        scenario, args.out, args.duration_s, args.rate_hz, robot_path, args.robot_speed_mps, args.bad_messages,
+        args.clock_jump_s,
     )
-    print(f"{scenario.name}: wrote {out} ({args.duration_s} s at {args.rate_hz} Hz)")
+    jump = f", clock steps back {args.clock_jump_s:g} s halfway" if args.clock_jump_s > 0 else ""
+    print(f"{scenario.name}: wrote {out} ({args.duration_s} s at {args.rate_hz} Hz{jump})")
     return 0
 
 
 def _info(args: argparse.Namespace) -> int:
     from rlslm_ros.bag.bagio import bag_topics, read_bag
+    from rlslm_ros.bag.timing import time_steps_back
 
     topics = bag_topics(args.bag)
+    messages = list(read_bag(args.bag))
     counts = {t: 0 for t in topics}
-    first = last = None
-    for msg in read_bag(args.bag):
+    for msg in messages:
         counts[msg.topic] += 1
-        first = msg.timestamp_ns if first is None else first
-        last = msg.timestamp_ns
-    span = 0.0 if first is None else (last - first) * 1e-9
-    print(f"{args.bag}: {sum(counts.values())} messages over {span:.2f} s")
+    stamps = [m.timestamp_ns for m in messages]
+    span = (max(stamps) - min(stamps)) * 1e-9 if stamps else 0.0
+    print(f"{args.bag}: {len(messages)} messages over {span:.2f} s")
     for topic, (msgtype, profiles) in sorted(topics.items()):
         latched = any(p.durability.name == "TRANSIENT_LOCAL" for p in profiles)
         print(f"  {topic}  {msgtype}  {counts[topic]}{'  (latched)' if latched else ''}")
+    for index, topic, back_s in time_steps_back(messages):
+        print(f"  bag time goes back {back_s:.3f} s at message {index} ({topic})")
     return 0
 
 
@@ -107,6 +129,8 @@ def _with_rclpy(ros_args: list[str], body) -> int:
 
 def _play(args: argparse.Namespace, ros_args: list[str]) -> int:
     _positive("--rate", args.rate)
+    _positive("--clock", args.clock)
+    _positive("--max-gap-s", args.max_gap_s)
     if not args.bag.exists():
         raise FileNotFoundError(f"bag {str(args.bag)!r} does not exist")
 
@@ -116,8 +140,11 @@ def _play(args: argparse.Namespace, ros_args: list[str]) -> int:
 
         node = rclpy.create_node("rlslm_bag_player")
         try:
-            sent = play_bag(node, args.bag, args.rate, args.loop, args.start_delay_s, args.topics)
-            print(f"played {sent} messages from {args.bag}")
+            stats = play_bag(
+                node, args.bag, args.rate, args.loop, args.start_delay_s, args.topics, args.clock, args.max_gap_s
+            )
+            jumps = f", {stats.jumps} time jump(s) warned" if stats.jumps else ""
+            print(f"played {stats.sent} messages from {args.bag}{jumps}")
             deadline = time.monotonic() + args.hold_s
             while rclpy.ok() and time.monotonic() < deadline:
                 time.sleep(0.05)

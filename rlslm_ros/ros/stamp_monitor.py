@@ -59,7 +59,7 @@ class StampMonitor:
 
     :param backward_tolerance_s: a step back larger than this is a jump (s), >= 0
     :param forward_tolerance_s: a step ahead exceeding the elapsed receive time by more than
-        this is a jump (s), >= 0
+        this is a jump (s), >= 0; ``math.inf`` turns the forward check off
     :param clock: monotonic receive-time source (s), used when :meth:`check` gets no time
     """
 
@@ -70,10 +70,12 @@ class StampMonitor:
     _last: dict[str, tuple[int, float]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        for name in ("backward_tolerance_s", "forward_tolerance_s"):
+        for name, allow_inf in (("backward_tolerance_s", False), ("forward_tolerance_s", True)):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+            ok = isinstance(value, (int, float)) and not math.isnan(value) and value >= 0
+            if not ok or (not allow_inf and math.isinf(value)):
+                kind = "a number >= 0 (inf: no check)" if allow_inf else "a finite number >= 0"
+                raise ValueError(f"{name} must be {kind}, got {value!r}")
 
     def check(self, topic: str, stamp_ns: int, received_s: float | None = None) -> str | None:
         """Record a stamp; return a warning when it jumped, else None.

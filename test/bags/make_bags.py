@@ -27,6 +27,8 @@ BAGS: dict[str, list[str]] = {
     "moving_persons": [str(SCENARIOS / "moving.yaml"), "--duration-s", "40", "--rate-hz", "5"],
     # the default scene plus a NaN pose, a zero quaternion and a wrong frame on /persons
     "bad_messages": [str(SCENARIOS / "default.yaml"), "--duration-s", "40", "--rate-hz", "5", "--bad-messages"],
+    # the moving persons, whose recording clock steps back 5 s at 10 s (two storage files)
+    "clock_jump": [str(SCENARIOS / "moving.yaml"), "--duration-s", "20", "--rate-hz", "5", "--clock-jump-s", "5"],
 }
 
 
