@@ -8,6 +8,11 @@ smoothed as in the paper. Within ``goal_tolerance_m`` of the goal it logs "goal 
 stops. Persons or robot pose older than ``input_timeout_s`` (or never received) stop all
 output with a throttled warning.
 
+Hostile input (docs/robustness.md): a malformed message is skipped with a throttled warning; a
+goal outside the room or inside a person's intimate zone is refused with the reason (the
+previous goal stays); while a person stands on the accepted goal no step goal goes out; a robot
+pose on a person or outside the room is used, with a throttled warning.
+
 ``model_path``: '' runs the greedy SLM lookahead policy; the default names the bundled model and
 falls back to the greedy policy with a warning while that file does not exist; any other path
 must load, or the node exits at start-up with a one-line error and code 1.
@@ -38,6 +43,7 @@ from rlslm_ros.core.policy import GreedySLMPolicy, PolicyLoadError, StepPolicy, 
 from rlslm_ros.core.resources import DEFAULT_MODEL, resource_path
 from rlslm_ros.core.scenario import Room
 from rlslm_ros.ros import conversions as conv
+from rlslm_ros.ros import input_checks as checks
 from rlslm_ros.ros.node_params import NodeStartupError, ParamSpec, declare_all, make_validator, run_node
 from rlslm_ros.ros.qos import LATEST_ONLY_QOS, STREAM_QOS, subscribe_goal
 from rlslm_ros.ros.stepper import StepEvent, StepTracker
@@ -199,6 +205,12 @@ class PolicyLogic(NodeIO):
             return
         self.robot_time = time.monotonic()
         self.tracker.set_robot(*result.value)
+        # Kept, but worth a warning: a localisation glitch, or someone walking into the robot.
+        xy = result.value[:2]
+        for key, warning in (("robot_on_person", checks.robot_on_person_reason(xy, self.tracker.persons)),
+                             ("robot_outside", checks.robot_outside_room_reason(xy, self._room()))):
+            if warning is not None:
+                self._warn(key, warning)
         self._decide(t_in)
 
     def _on_goal(self, msg: PoseStamped) -> None:
@@ -208,9 +220,9 @@ class PolicyLogic(NodeIO):
             self._warn("goal_pose", f"goal_pose skipped: {result.reason}")
             return
         x, y, _ = result.value
-        width, height = self.params["room_width_m"], self.params["room_height_m"]
-        if not Room(width, height).contains(x, y):
-            self._warn("goal_refused", f"goal ({x:.2f}, {y:.2f}) refused: outside the room [0, {width}] x [0, {height}] m")
+        refusal = checks.goal_refusal_reason((x, y), self.tracker.persons, self._room())
+        if refusal is not None:  # the previous goal, if any, stays
+            self._warn("goal_refused", f"goal ({x:.2f}, {y:.2f}) refused: {refusal}")
             return
         if self.tracker.set_goal(x, y):
             self.get_logger().info(f"new goal ({x:.2f}, {y:.2f})")
@@ -247,6 +259,9 @@ class PolicyLogic(NodeIO):
                 f"goal reached: robot at ({rx:.2f}, {ry:.2f}) after {self.steps_published} step goal(s); "
                 "no more step goals until a new goal"
             )
+            return
+        if outcome.event is StepEvent.HOLD:
+            self._warn("goal_blocked", f"no step goals: {outcome.reason}; holding until the person leaves")
             return
         if outcome.event is not StepEvent.STEP:
             return
