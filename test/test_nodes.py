@@ -235,6 +235,33 @@ def test_rolling_window_follows_the_robot_and_refuses_bad_values(context):
         driver.destroy_node()
 
 
+def test_costmap_refuses_a_goal_inside_a_person_as_the_policy_does(context):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from rlslm_ros.nodes.comfort_field_node import ComfortFieldNode
+
+    node = ComfortFieldNode(context=context)
+    driver = rclpy.create_node("driver", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    executor.add_node(driver)
+    persons_pub = driver.create_publisher(PoseArray, "persons", 10)
+    goal_pub = driver.create_publisher(PoseStamped, "goal_pose", 10)
+    try:
+        persons_pub.publish(conv.persons_to_pose_array([[7.0, 5.0, 0.0]], "map"))
+        assert spin_until(executor, lambda: node.persons is not None, 15.0)
+        goal_pub.publish(conv.pose_to_stamped(12.0, 5.0, 0.0, "map"))
+        assert spin_until(executor, lambda: node.goal_xy is not None, 15.0)
+        goal_pub.publish(conv.pose_to_stamped(7.2, 5.0, 0.0, "map"))  # 0.2 m from the person
+        spin_until(executor, lambda: False, 0.5)
+        assert node.goal_xy.tolist() == [12.0, 5.0]  # the previous goal stays
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        driver.destroy_node()
+
+
 def test_policy_node_is_silent_on_stale_inputs_and_refuses_a_goal_outside_the_room(context):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor

@@ -28,6 +28,7 @@ from rclpy.node import Node
 
 from rlslm_ros.core.params import SLMParams
 from rlslm_ros.ros import conversions as conv
+from rlslm_ros.ros import input_checks as checks
 from rlslm_ros.ros.costmap import HEADING_MODES, GridSpec, agent_heading, compute_field
 from rlslm_ros.ros.lifecycle import ManagedNodeMixin, NodeIO
 from rlslm_ros.ros.qos import LATCHED_QOS, LATEST_ONLY_QOS, subscribe_goal
@@ -165,6 +166,11 @@ class ComfortFieldLogic(NodeIO):
             self._warn("goal_pose", f"goal_pose skipped: {result.reason}")
             return
         goal = np.array(result.value[:2])
+        # The same refusal as policy_node's, so the costmap faces the goal the policy pursues.
+        refusal = checks.goal_refusal_reason(goal, self.persons, None)
+        if refusal is not None:
+            self._warn("goal_refused", f"goal ({goal[0]:.2f}, {goal[1]:.2f}) refused: {refusal}")
+            return
         if self.goal_xy is None or not np.array_equal(goal, self.goal_xy):
             self.goal_xy = goal
             self.dirty = True
