@@ -157,8 +157,11 @@ def load_policy(model_path: str | Path, room: Room = Room()) -> StepPolicy:
     :param model_path: a generalist Stable-Baselines3 A2C zip (``rlslm-train --generalist``)
     :param room: the room whose walls the policy keeps to
     :raises FileNotFoundError: when the file does not exist
-    :raises PolicyLoadError: when it is truncated, corrupt, not a Stable-Baselines3 model, or a
-        model of another observation layout (e.g. a per-scenario paper-mode model)
+    :raises PolicyLoadError: when it is a directory or empty, truncated, not a zip, corrupt, not a
+        Stable-Baselines3 model, a model of another algorithm (PPO, DQN, ...), its manifest is of
+        another format or observation size, or the model has another observation shape or action
+        count (e.g. a per-scenario paper-mode model); the one-line message names the file and
+        the problem (:mod:`rlslm_ros.core.generalist_policy`)
     """
     from rlslm_ros.core.generalist_policy import GeneralistPolicy  # imports torch only when used
 

@@ -113,9 +113,10 @@ def load_sb3_model(path: str | Path, device: str = "cpu") -> Any:
     """Load a Stable-Baselines3 A2C model zip with a one-line error for a bad file.
 
     :raises FileNotFoundError: when the file does not exist
-    :raises ValueError: when it is not a readable SB3 model (a ``ModelFileError``)
+    :raises ValueError: when it is not a readable SB3 A2C model (a ``ModelFileError``: truncated,
+        not a zip, not SB3, another algorithm, or a member SB3 cannot read)
     """
-    from rlslm_ros.core.generalist_policy import ModelFileError, check_model_zip
+    from rlslm_ros.core.generalist_policy import ModelFileError, check_model_zip, one_line
 
     path = Path(path)
     check_model_zip(path)
@@ -123,22 +124,35 @@ def load_sb3_model(path: str | Path, device: str = "cpu") -> Any:
 
     try:
         return A2C.load(path, device=device)
-    except Exception as exc:  # SB3 raises many kinds for a corrupt archive
-        raise ModelFileError(f"model file {str(path)!r} could not be loaded: {type(exc).__name__}: {exc}") from None
+    except Exception as exc:  # SB3 and torch raise many kinds for a corrupt member
+        raise ModelFileError(f"model file {str(path)!r} could not be loaded: {one_line(exc)}") from None
 
 
 def _model_policy(env: SocialNavEnv, model: str | Path | Any = None, deterministic: bool = True, **_: Any) -> Policy:
     """A policy from an SB3 model (a loaded model, or the path of its zip)."""
+    from rlslm_ros.core.features import GeneralistObservation
+    from rlslm_ros.core.generalist_policy import ModelFileError, manifest_path, read_manifest
+
     if model is None:
         raise ValueError("policy 'model' needs a model file (--model)")
+    source = str(model) if isinstance(model, (str, Path)) else "<model>"
     loaded = load_sb3_model(model) if isinstance(model, (str, Path)) else model
     expected = env.observation_space.shape
     got = loaded.observation_space.shape
     if got != expected:
-        raise ValueError(
-            f"the model expects observations of shape {got}, but this scenario's environment gives {expected} "
-            f"(a different number of persons or observation mode)"
+        hint = "a different number of persons or observation mode"
+        if got == (GeneralistObservation().size,):
+            manifest = str(manifest_path(source))
+            found = read_manifest(source) if isinstance(model, (str, Path)) else {}
+            hint = (f"the generalist's size: its manifest {manifest!r} has format {found.get('format')!r}" if found
+                    else f"the generalist's size: a generalist model needs its manifest {manifest!r}")
+        raise ModelFileError(
+            f"model file {source!r} expects observations of shape {got}, but this scenario's environment "
+            f"gives {expected} ({hint})"
         )
+    n_actions = getattr(env.action_space, "n", None)
+    if getattr(loaded.action_space, "n", None) != n_actions:
+        raise ModelFileError(f"model file {source!r} has {loaded.action_space} actions, expected Discrete({n_actions})")
 
     def act(obs: np.ndarray, _env: SocialNavEnv) -> int:
         action, _state = loaded.predict(obs, deterministic=deterministic)
