@@ -296,6 +296,8 @@ def test_nodes_keep_working_through_a_clock_jump(ros, sim_time):
     stamps = [stamp_s(m) for m in persons]
     back = next(i for i in range(1, len(stamps)) if stamps[i] < stamps[i - 1])
     t_jump = listener.times("/persons")[back]
+    for name in ("policy", "field"):
+        assert "persons: header stamp went back 4.800 s" in procs.log(name), procs.log(name)
     assert any(t > t_jump for t in listener.times("/step_goal")), procs.log("policy")
     assert any(t > t_jump for t in listener.times("/social_costmap")), procs.log("field")
     # the outputs are stamped by the node clock: bag time (which went back) with use_sim_time

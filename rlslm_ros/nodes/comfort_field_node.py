@@ -33,6 +33,7 @@ from rlslm_ros.ros.costmap import HEADING_MODES, GridSpec, agent_heading, comput
 from rlslm_ros.ros.lifecycle import ManagedNodeMixin, NodeIO
 from rlslm_ros.ros.qos import LATCHED_QOS, LATEST_ONLY_QOS, subscribe_goal
 from rlslm_ros.ros.node_params import NodeStartupError, ParamSpec, declare_all, make_validator, run_node
+from rlslm_ros.ros.stamp_monitor import StampMonitor
 from rlslm_ros.ros.throttle import Throttle
 
 NODE_NAME = "comfort_field_node"
@@ -78,6 +79,7 @@ class ComfortFieldLogic(NodeIO):
         self.add_post_set_parameters_callback(self._on_params_set)
         self.frame_id = self.params["frame_id"]
         self.throttle = Throttle(self.params["warn_throttle_s"])
+        self.stamps = StampMonitor()
         self.timer = None
         self.persons: np.ndarray | None = None
         self.persons_time = 0.0
@@ -150,11 +152,18 @@ class ComfortFieldLogic(NodeIO):
         if text is not None:
             self.get_logger().warning(text)
 
+    def _check_stamp(self, topic: str, msg) -> None:
+        """Warn (throttled) when a topic's header stamp jumps; the message is still used."""
+        jump = self.stamps.check_header(topic, msg.header)
+        if jump is not None:
+            self._warn(f"stamp_{topic}", f"{jump}; message still used (staleness goes by receive time)")
+
     def _on_persons(self, msg: PoseArray) -> None:
         result = conv.persons_from_pose_array(msg, self.frame_id, self.params["max_persons"])
         if not result.ok:
             self._warn("persons", f"persons skipped: {result.reason}")
             return
+        self._check_stamp("persons", msg)
         self.persons_time = time.monotonic()
         if self.persons is None or self.persons.shape != result.value.shape or not np.array_equal(self.persons, result.value):
             self.persons = result.value
@@ -180,6 +189,7 @@ class ComfortFieldLogic(NodeIO):
         if not result.ok:
             self._warn("robot_pose", f"robot_pose skipped: {result.reason}")
             return
+        self._check_stamp("robot_pose", msg)
         old, new = self.robot, result.value
         self.robot = new
         # The robot matters only to the rolling window and to the robot_yaw heading mode.

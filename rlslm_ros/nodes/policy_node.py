@@ -47,6 +47,7 @@ from rlslm_ros.ros import input_checks as checks
 from rlslm_ros.ros.node_params import NodeStartupError, ParamSpec, declare_all, make_validator, run_node
 from rlslm_ros.ros.qos import LATEST_ONLY_QOS, STREAM_QOS, subscribe_goal
 from rlslm_ros.ros.stepper import StepEvent, StepTracker
+from rlslm_ros.ros.stamp_monitor import StampMonitor
 from rlslm_ros.ros.throttle import Throttle
 
 NODE_NAME = "policy_node"
@@ -84,6 +85,7 @@ class PolicyLogic(NodeIO):
         self.add_post_set_parameters_callback(self._on_params_set)
         self.frame_id = self.params["frame_id"]
         self.throttle = Throttle(self.params["warn_throttle_s"])
+        self.stamps = StampMonitor()
         self.model_policy: StepPolicy | None = None
         self.tracker: StepTracker | None = None
         self.planner: LatestWorker | None = None
@@ -187,12 +189,19 @@ class PolicyLogic(NodeIO):
         if text is not None:
             self.get_logger().warning(text)
 
+    def _check_stamp(self, topic: str, msg) -> None:
+        """Warn (throttled) when a topic's header stamp jumps; the message is still used."""
+        jump = self.stamps.check_header(topic, msg.header)
+        if jump is not None:
+            self._warn(f"stamp_{topic}", f"{jump}; message still used (staleness goes by receive time)")
+
     def _on_persons(self, msg: PoseArray) -> None:
         t_in = time.perf_counter()
         result = conv.persons_from_pose_array(msg, self.frame_id, self.params["max_persons"])
         if not result.ok:
             self._warn("persons", f"persons skipped: {result.reason}")
             return
+        self._check_stamp("persons", msg)
         self.persons_time = time.monotonic()
         self.tracker.set_persons(result.value)
         self._decide(t_in)
@@ -203,6 +212,7 @@ class PolicyLogic(NodeIO):
         if not result.ok:
             self._warn("robot_pose", f"robot_pose skipped: {result.reason}")
             return
+        self._check_stamp("robot_pose", msg)
         self.robot_time = time.monotonic()
         self.tracker.set_robot(*result.value)
         # Kept, but worth a warning: a localisation glitch, or someone walking into the robot.
