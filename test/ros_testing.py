@@ -3,6 +3,7 @@ killed, and an in-process listener spinning in its own rclpy context."""
 
 from __future__ import annotations
 
+import math
 import os
 import random
 import signal
@@ -36,6 +37,20 @@ def ros_env(domain_id: int) -> dict[str, str]:
     )
     env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; the range above replaces it
     return env
+
+
+def node_cmd(node: str, *params: str, lifecycle: bool = False) -> list[str]:
+    """Arguments for ``python``: run ``rlslm_ros.nodes.<node>`` with ``-p name:=value`` params."""
+    args = ["-m", f"rlslm_ros.nodes.{node}", *(["--lifecycle"] if lifecycle else []), "--ros-args"]
+    for p in params:
+        args += ["-p", p]
+    return args
+
+
+def finite_pose(msg: Any) -> bool:
+    """Every float of a PoseStamped's pose is finite."""
+    p, q = msg.pose.position, msg.pose.orientation
+    return all(math.isfinite(v) for v in (p.x, p.y, p.z, q.x, q.y, q.z, q.w))
 
 
 def random_domain() -> int:

@@ -22,7 +22,7 @@ from rlslm_ros.cli.bag import main as rlslm_bag
 from rlslm_ros.core.resources import default_scenario_path
 from rlslm_ros.core.scenario import load_scenario
 from rlslm_ros.ros import conversions as conv
-from ros_testing import ROOT, Listener, random_domain
+from ros_testing import ROOT, Listener, finite_pose, node_cmd, random_domain
 
 BAGS = ROOT / "test" / "bags"
 SCENARIOS = ROOT / "config" / "scenarios"
@@ -251,18 +251,6 @@ def test_loop_restarts_without_a_warning_while_clock_goes_back(tmp_path, player_
 
 
 # --- the nodes through the committed bag ------------------------------------------------------
-
-def node_cmd(node, *params):
-    args = ["-m", f"rlslm_ros.nodes.{node}", "--ros-args"]
-    for p in params:
-        args += ["-p", p]
-    return args
-
-
-def finite_pose(msg):
-    p, q = msg.pose.position, msg.pose.orientation
-    return all(math.isfinite(v) for v in (p.x, p.y, p.z, q.x, q.y, q.z, q.w))
-
 
 @pytest.mark.slow
 @pytest.mark.parametrize("sim_time", [False, True], ids=["wall_time", "use_sim_time"])

@@ -21,6 +21,7 @@ from nav_msgs.msg import OccupancyGrid, Path
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from rlslm_ros.ros import conversions as conv
+from ros_testing import node_cmd
 
 SEED = 20260712
 N_STREAM = 240  # messages in the random stream
@@ -41,13 +42,6 @@ PUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=Reli
 SUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED_SUB = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 HOLD_TEXT = "holding until the person leaves"
-
-
-def node_cmd(node, *params):
-    args = ["-m", f"rlslm_ros.nodes.{node}", "--ros-args"]
-    for p in params:
-        args += ["-p", p]
-    return args
 
 
 def raw_pose(x, y, z=0.0, q=(0.0, 0.0, 0.0, 1.0)):

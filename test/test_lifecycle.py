@@ -12,7 +12,7 @@ from nav_msgs.msg import OccupancyGrid, Path
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from rlslm_ros.ros import conversions as conv
-from ros_testing import PYTHON, ROOT, ros_env
+from ros_testing import PYTHON, ROOT, node_cmd, ros_env
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 SERVICE_TIMEOUT_S = 30.0
@@ -25,10 +25,7 @@ START, GOAL = (2.0, 5.0), (12.0, 5.0)
 
 
 def lifecycle_cmd(node, *params):
-    args = ["-m", f"rlslm_ros.nodes.{node}", "--lifecycle", "--ros-args"]
-    for p in params:
-        args += ["-p", p]
-    return args
+    return node_cmd(node, *params, lifecycle=True)
 
 
 class Manager:

@@ -17,25 +17,13 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rlslm_ros.core.resources import default_scenario_path
 from rlslm_ros.core.scenario import load_scenario
 from rlslm_ros.ros import conversions as conv
-from ros_testing import PYTHON, ROOT, random_domain, ros_env
+from ros_testing import PYTHON, ROOT, finite_pose, node_cmd, random_domain, ros_env
 
 BAGS = ROOT / "test" / "bags"
 STEP_M = 0.45
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 E2E_TIMEOUT_S = 60.0
 STARTUP_TIMEOUT_S = 60.0
-
-
-def node_cmd(node, *params):
-    args = ["-m", f"rlslm_ros.nodes.{node}", "--ros-args"]
-    for p in params:
-        args += ["-p", p]
-    return args
-
-
-def finite_pose(msg):
-    p, q = msg.pose.position, msg.pose.orientation
-    return all(math.isfinite(v) for v in (p.x, p.y, p.z, q.x, q.y, q.z, q.w))
 
 
 def set_param(listener, node_name, name, value):
