@@ -8,9 +8,10 @@ in count and time.
   the probe held in the persons message it was computed from, so the costmap's latency from
   its newest input to its output can be measured from outside the node.
 - The crowd publisher, a separate process: ``python test/load_testing.py publish --rate-hz R
-  --duration-s D --epoch-s E --report FILE``. It publishes the crowd on ``/persons`` on a
-  monotonic schedule (header stamp = ROS time of publishing), stops by itself after ``D``
-  seconds or on SIGINT, and writes a JSON report: messages sent, slots missed, probe switches.
+  --duration-s D --epoch-s E --report FILE [--load-rate-hz L --load-s S]``. It publishes the
+  crowd on ``/persons`` on a monotonic schedule (header stamp = ROS time of publishing), at
+  ``L`` Hz for ``S`` seconds after a SIGUSR1, stops by itself after ``D`` seconds or on SIGINT,
+  and writes a JSON report: messages sent and slots missed per rate, probe switches.
 - :class:`RobotPlayer`: plays the robot in the test process. It publishes ``/robot_pose`` at a
   heartbeat rate, arrives at each ``/step_goal`` after a travel pause and times the
   ``/robot_pose`` that reaches the pending step to the next ``/step_goal``.
@@ -97,6 +98,7 @@ WARMUP_COSTMAPS = 5
 SAMPLE_PERIOD_S = 1.0
 # The publisher may fall this many periods behind and catch up; beyond, missed slots are skipped.
 CATCH_UP_PERIODS = 10
+# Slack on the publisher's own timing: start-up, the end of the load (s).
 PUBLISHER_EXIT_GRACE_S = 20.0
 MATCH_POLL_S = 0.05
 # Warning lines kept per node and phase in the figures.
@@ -105,8 +107,10 @@ MAX_WARNING_TEXTS = 5
 IDLE_SETTLE_S = 1.0
 # Readers of /persons in a load run: policy_node, comfort_field_node, the test's counter.
 PERSONS_READERS = 3
-# What the publisher prints once its first message is out.
+# What the publisher prints once its first message is out, and when the load starts and ends.
 PUBLISHING_MARK = "crowd publisher: publishing"
+LOAD_MARK = "crowd publisher: load started"
+LOAD_DONE_MARK = "crowd publisher: load done"
 CLOCK_TICKS_PER_S = os.sysconf("SC_CLK_TCK")
 # Niceness of the measuring threads (robot, listener); needs root, else they stay at 0.
 MEASURE_NICE = -10
@@ -193,32 +197,35 @@ def probe_spot_of_grid(data: Sequence[int], width: int, height: int, origin_xy_m
 # ==============================================================================================
 
 def publisher_args(rate_hz: float, duration_s: float, epoch_s: float, report: Path,
-                   n_persons: int = LOAD_PERSONS, speed_mps: float = PERSON_SPEED_MPS, wait_subscribers: int = 0) -> list[str]:
+                   n_persons: int = LOAD_PERSONS, speed_mps: float = PERSON_SPEED_MPS, wait_subscribers: int = 0,
+                   load_rate_hz: float = LOAD_RATE_HZ, load_s: float = 0.0) -> list[str]:
     """Arguments for :meth:`ros_testing.Processes.start` that run the crowd publisher.
 
-    :param rate_hz: publish rate (Hz)
+    :param rate_hz: publish rate outside the load (Hz)
     :param duration_s: it stops by itself after this long (s)
     :param epoch_s: the crowd's time origin on the monotonic clock (s), shared between processes
     :param report: where it writes its JSON report
     :param n_persons: persons per message, probe included
     :param speed_mps: walking speed (m/s)
     :param wait_subscribers: first wait (up to :data:`STARTUP_TIMEOUT_S`) for this many matched readers
+    :param load_rate_hz: publish rate during the load (Hz)
+    :param load_s: the load that SIGUSR1 starts lasts this long (s); 0: SIGUSR1 does nothing
     """
     return [str(SCRIPT), "publish", "--rate-hz", repr(float(rate_hz)), "--duration-s", repr(float(duration_s)),
             "--epoch-s", repr(float(epoch_s)), "--report", str(report), "--persons", str(int(n_persons)),
-            "--speed-mps", repr(float(speed_mps)), "--wait-subscribers", str(int(wait_subscribers))]
+            "--speed-mps", repr(float(speed_mps)), "--wait-subscribers", str(int(wait_subscribers)),
+            "--load-rate-hz", repr(float(load_rate_hz)), "--load-s", repr(float(load_s))]
 
 
 @dataclass
-class PublisherReport:
-    """What a crowd publisher did (monotonic clock, s)."""
+class RateStats:
+    """Messages one phase of a crowd publisher sent (monotonic clock, s; NaN before the first)."""
 
     rate_hz: float
-    sent: int
-    missed_slots: int
-    t_first_s: float
-    t_last_s: float
-    probe_switches: list[tuple[int, float]]
+    sent: int = 0
+    missed_slots: int = 0
+    t_first_s: float = math.nan
+    t_last_s: float = math.nan
 
     @property
     def achieved_hz(self) -> float:
@@ -226,17 +233,48 @@ class PublisherReport:
         span = self.t_last_s - self.t_first_s
         return (self.sent - 1) / span if self.sent > 1 and span > 0 else 0.0
 
+    @property
+    def duration_s(self) -> float:
+        """From the first message to the last (s), 0 before two messages."""
+        return self.t_last_s - self.t_first_s if self.sent > 1 else 0.0
+
+    def count(self, t_s: float) -> None:
+        """One message went out at ``t_s``."""
+        self.sent += 1
+        self.t_last_s = t_s
+        if self.sent == 1:
+            self.t_first_s = t_s
+
+
+@dataclass
+class PublisherReport:
+    """What a crowd publisher did: at the base rate, during the load, and the probe switches.
+
+    :param base: messages at ``--rate-hz`` (before and after the load)
+    :param load: messages at ``--load-rate-hz``
+    :param probe_switches: (switch number, monotonic time (s) of the first message showing it)
+    """
+
+    base: RateStats
+    load: RateStats
+    probe_switches: list[tuple[int, float]]
+
     @classmethod
     def read(cls, path: Path) -> "PublisherReport":
         """Load a report the publisher wrote."""
         data = json.loads(Path(path).read_text())
-        data["probe_switches"] = [(int(k), float(t)) for k, t in data["probe_switches"]]
-        return cls(**data)
+        return cls(RateStats(**data["base"]), RateStats(**data["load"]),
+                   [(int(k), float(t)) for k, t in data["probe_switches"]])
 
 
 def publish_crowd(rate_hz: float, duration_s: float, epoch_s: float, report: Path, n_persons: int,
-                  speed_mps: float, wait_subscribers: int = 0) -> int:
-    """The publisher process's main loop; see the module docstring. Returns the exit code."""
+                  speed_mps: float, wait_subscribers: int = 0, load_rate_hz: float = LOAD_RATE_HZ,
+                  load_s: float = 0.0) -> int:
+    """The publisher process's main loop; see the module docstring. Returns the exit code.
+
+    One process publishes the whole run, so /persons has a single writer whose stamps only go
+    forward: SIGUSR1 switches it to ``load_rate_hz`` for ``load_s``, then it returns to ``rate_hz``.
+    """
     import rclpy
     from geometry_msgs.msg import PoseArray
     from rclpy.signals import SignalHandlerOptions
@@ -244,18 +282,23 @@ def publish_crowd(rate_hz: float, duration_s: float, epoch_s: float, report: Pat
     from rlslm_ros.ros import conversions as conv
     from rlslm_ros.ros.qos import STREAM_QOS
 
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    wake, stop, load_requested = threading.Event(), threading.Event(), threading.Event()
+
+    def on_signal(sig: int, _frame: Any) -> None:
+        (load_requested if sig == signal.SIGUSR1 else stop).set()
+        wake.set()
+
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGUSR1):
+        signal.signal(sig, on_signal)
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("crowd_publisher")
     pub = node.create_publisher(PoseArray, "persons", STREAM_QOS)
     crowd = Crowd(n_persons, speed_mps)
-    period = 1.0 / rate_hz
-    sent = missed = 0
+    base, load = RateStats(rate_hz), RateStats(load_rate_hz)
+    phase, period = base, 1.0 / rate_hz
+    load_end = math.nan
     switches: list[tuple[int, float]] = []
     last_switch = -1
-    t_first = t_last = math.nan
     # Messages sent before the readers match are lost; the schedule starts once they have.
     match_deadline = time.monotonic() + STARTUP_TIMEOUT_S
     while pub.get_subscription_count() < wait_subscribers and time.monotonic() < match_deadline and not stop.is_set():
@@ -268,18 +311,25 @@ def publish_crowd(rate_hz: float, duration_s: float, epoch_s: float, report: Pat
             now = time.monotonic()
             if now >= end:
                 break
+            if load_requested.is_set() and load_s > 0 and math.isnan(load_end):
+                phase, period, load_end, next_t = load, 1.0 / load_rate_hz, now + load_s, now
+            elif phase is load and now >= load_end:
+                phase, period, next_t = base, 1.0 / rate_hz, now
+                print(LOAD_DONE_MARK, flush=True)
             if now < next_t:
-                stop.wait(next_t - now)
+                wake.wait(min(next_t, load_end if phase is load else next_t) - now)
+                wake.clear()
                 continue
-            stamp = node.get_clock().now().to_msg()
+            msg = conv.persons_to_pose_array(crowd.at(now - epoch_s), FRAME_ID)
+            msg.header.stamp = node.get_clock().now().to_msg()
             t_pub = time.monotonic()
-            pub.publish(conv.persons_to_pose_array(crowd.at(t_pub - epoch_s), FRAME_ID, stamp))
-            sent += 1
-            t_last = t_pub
-            if sent == 1:
-                t_first = t_pub
+            pub.publish(msg)
+            phase.count(t_pub)
+            if base.sent + load.sent == 1:
                 print(PUBLISHING_MARK, flush=True)
-            switch = Crowd.probe_switch(t_pub - epoch_s)
+            if phase is load and load.sent == 1:
+                print(LOAD_MARK, flush=True)
+            switch = Crowd.probe_switch(now - epoch_s)
             if switch != last_switch:
                 switches.append((switch, t_pub))
                 last_switch = switch
@@ -287,11 +337,12 @@ def publish_crowd(rate_hz: float, duration_s: float, epoch_s: float, report: Pat
             behind = time.monotonic() - next_t
             if behind > CATCH_UP_PERIODS * period:  # a long stall: skip the slots rather than burst
                 skipped = int(behind / period)
-                missed += skipped
+                phase.missed_slots += skipped
                 next_t += skipped * period
     finally:
-        Path(report).write_text(json.dumps(asdict(PublisherReport(rate_hz, sent, missed, t_first, t_last, switches))))
-        print(f"crowd publisher: sent {sent} messages, skipped {missed} slots", flush=True)
+        Path(report).write_text(json.dumps(asdict(PublisherReport(base, load, switches))))
+        print(f"crowd publisher: sent {base.sent} messages at {rate_hz:g} Hz and {load.sent} at {load_rate_hz:g} Hz, "
+              f"skipped {base.missed_slots + load.missed_slots} slots", flush=True)
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
@@ -351,6 +402,7 @@ class RobotPlayer:
         self.done = threading.Event()
         self._cond = threading.Condition()
         self._stop = threading.Event()
+        self._clock = node.get_clock()
         self._pose_pub = node.create_publisher(PoseStamped, "robot_pose", STREAM_QOS)
         self._goal_pub = node.create_publisher(PoseStamped, "goal_pose", LATCHED_QOS)
         node.create_subscription(PoseStamped, "step_goal", self._on_step, STREAM_QOS)
@@ -371,7 +423,7 @@ class RobotPlayer:
     def _publish_pose(self) -> float:
         from rlslm_ros.ros import conversions as conv
 
-        msg = conv.pose_to_stamped(*self.pose, FRAME_ID)
+        msg = conv.pose_to_stamped(*self.pose, FRAME_ID, self._clock.now().to_msg())
         t = time.monotonic()
         self._pose_pub.publish(msg)
         return t
@@ -379,7 +431,7 @@ class RobotPlayer:
     def _publish_goal(self) -> None:
         from rlslm_ros.ros import conversions as conv
 
-        self._goal_pub.publish(conv.pose_to_stamped(*self.goals[self.goal_index], 0.0, FRAME_ID))
+        self._goal_pub.publish(conv.pose_to_stamped(*self.goals[self.goal_index], 0.0, FRAME_ID, self._clock.now().to_msg()))
 
     # --- the robot's loop -------------------------------------------------------------------
 
@@ -787,13 +839,13 @@ def _wait(predicate: Callable[[], bool], timeout_s: float, period_s: float = 0.1
 def run_load(tmp: Path, cfg: LoadConfig = LoadConfig(), log: Callable[[str], None] = lambda _m: None) -> LoadResult:
     """Run policy_node and comfort_field_node under the idle reference, the load, and the idle reference again.
 
-    Both nodes run as processes on a private ROS domain. The idle publisher shows the crowd at
-    :data:`IDLE_RATE_HZ` all along; a second publisher adds ``load_rate_hz`` for ``load_s``.
-    The idle reference is half of ``idle_s`` before the load and half after it, so that a drift
-    of the machine's other work during the run weighs on both sides. The robot runs back and
-    forth along :data:`ROBOT_LANE_GOALS` the whole time.
+    Both nodes and the crowd publisher run as processes on a private ROS domain. The publisher
+    shows the crowd at :data:`IDLE_RATE_HZ`, and at ``load_rate_hz`` for ``load_s`` from a
+    SIGUSR1 on. The idle reference is half of ``idle_s`` before the load and half after it, so
+    that a drift of the machine's other work during the run weighs on both sides. The robot
+    runs back and forth along :data:`ROBOT_LANE_GOALS` the whole time.
 
-    :param tmp: folder for the logs and publisher reports
+    :param tmp: folder for the logs and the publisher's report
     :param cfg: the settings
     :param log: progress messages
     :raises RuntimeError: when the nodes do not come up or the load publisher does not start
@@ -805,7 +857,7 @@ def run_load(tmp: Path, cfg: LoadConfig = LoadConfig(), log: Callable[[str], Non
     raise_thread_priority(listener.thread.native_id)
     wall_minus_mono = time.time() - time.monotonic()
     epoch = time.monotonic()
-    idle_report, load_report = tmp / "idle_publisher.json", tmp / "load_publisher.json"
+    report = tmp / "crowd_publisher.json"
     player: RobotPlayer | None = None
     sampler: ProcessSampler | None = None
     result = LoadResult(cfg, {}, log_dir=str(tmp))
@@ -816,9 +868,9 @@ def run_load(tmp: Path, cfg: LoadConfig = LoadConfig(), log: Callable[[str], Non
             "comfort_field_node": procs.start("comfort_field_node", node_args(
                 "comfort_field_node", f"rate_hz:={float(cfg.costmap_rate_hz)}", *cfg.field_params, debug=True)),
         }
-        idle_pub = procs.start("idle_publisher", publisher_args(
+        publisher = procs.start("crowd_publisher", publisher_args(
             IDLE_RATE_HZ, STARTUP_TIMEOUT_S + cfg.idle_s + cfg.load_s + IDLE_SETTLE_S + PUBLISHER_EXIT_GRACE_S, epoch,
-            idle_report, cfg.n_persons))
+            report, cfg.n_persons, wait_subscribers=PERSONS_READERS, load_rate_hz=cfg.load_rate_hz, load_s=cfg.load_s))
         watcher = CostmapWatcher(listener.node)
         counter = PersonsCounter(listener.node)
         player = RobotPlayer(listener.node, ROBOT_LANE_GOALS[0], ROBOT_LANE_GOALS[1:] + ROBOT_LANE_GOALS[:1],
@@ -829,7 +881,7 @@ def run_load(tmp: Path, cfg: LoadConfig = LoadConfig(), log: Callable[[str], Non
         if not up or dead:
             raise RuntimeError(f"nodes not up after {STARTUP_TIMEOUT_S:.0f} s (exited: {dead or 'none'}); logs in {tmp}")
         pids = {name: p.pid for name, p in started.items()}
-        pids["test_process"] = os.getpid()
+        pids.update(crowd_publisher=publisher.pid, test_process=os.getpid())
         sampler = ProcessSampler(pids).start()
 
         log(f"[load] idle reference: persons at {IDLE_RATE_HZ:g} Hz for {half_idle_s:g} s")
@@ -838,12 +890,11 @@ def run_load(tmp: Path, cfg: LoadConfig = LoadConfig(), log: Callable[[str], Non
         sampler.sample()
 
         log(f"[load] load: {cfg.n_persons} persons at {cfg.load_rate_hz:g} Hz for {cfg.load_s:g} s")
-        load_pub = procs.start("load_publisher", publisher_args(cfg.load_rate_hz, cfg.load_s, epoch, load_report,
-                                                                cfg.n_persons, wait_subscribers=PERSONS_READERS))
-        if not _wait(lambda: PUBLISHING_MARK in procs.log("load_publisher"), STARTUP_TIMEOUT_S, period_s=0.02):
-            raise RuntimeError(f"the load publisher did not start:\n{procs.log('load_publisher')}")
-        sampler.add("load_publisher", load_pub.pid)
-        load_pub.wait(cfg.load_s + PUBLISHER_EXIT_GRACE_S)
+        publisher.send_signal(signal.SIGUSR1)
+        if not _wait(lambda: LOAD_MARK in procs.log("crowd_publisher"), STARTUP_TIMEOUT_S, period_s=0.02):
+            raise RuntimeError(f"the load did not start:\n{procs.log('crowd_publisher')}")
+        if not _wait(lambda: LOAD_DONE_MARK in procs.log("crowd_publisher"), cfg.load_s + PUBLISHER_EXIT_GRACE_S):
+            raise RuntimeError(f"the load did not end:\n{procs.log('crowd_publisher')}")
         sampler.sample()
 
         log(f"[load] idle reference again for {half_idle_s:g} s")
@@ -852,7 +903,7 @@ def run_load(tmp: Path, cfg: LoadConfig = LoadConfig(), log: Callable[[str], Non
         time.sleep(half_idle_s)
         sampler.sample()
         result.alive_at_end = {name: p.poll() is None for name, p in started.items()}
-        procs.stop(idle_pub)
+        procs.stop(publisher)
     finally:
         if player is not None:
             player.stop()
@@ -863,20 +914,11 @@ def run_load(tmp: Path, cfg: LoadConfig = LoadConfig(), log: Callable[[str], Non
     result.exit_codes = {name: p.returncode for name, p in procs.procs}
     result.logs = {name: procs.log(name) for name, _ in procs.procs}
 
-    idle_rep, load_rep = PublisherReport.read(idle_report), PublisherReport.read(load_report)
-    windows = {"idle": [before, after], "load": [(load_rep.t_first_s + cfg.load_warmup_s, load_rep.t_last_s)]}
-    result.figures = _figures(cfg, windows, wall_minus_mono, player, watcher, counter, sampler, idle_rep, load_rep,
+    rep = PublisherReport.read(report)
+    windows = {"idle": [before, after], "load": [(rep.load.t_first_s + cfg.load_warmup_s, rep.load.t_last_s)]}
+    result.figures = _figures(cfg, windows, wall_minus_mono, player, watcher, counter, sampler, rep,
                               {name: parse_log(result.logs[name]) for name in NODES})
     return result
-
-
-def _first_switches(*reports: PublisherReport) -> list[tuple[int, float]]:
-    """Each probe switch once, at the first publish that showed it by any publisher."""
-    first: dict[int, float] = {}
-    for rep in reports:
-        for k, t in rep.probe_switches:
-            first[k] = min(t, first.get(k, math.inf))
-    return sorted(first.items())
 
 
 def _process_figures(sampler: ProcessSampler, intervals: Sequence[tuple[float, float]]) -> dict[str, Any]:
@@ -901,10 +943,10 @@ def _process_figures(sampler: ProcessSampler, intervals: Sequence[tuple[float, f
 
 def _figures(cfg: LoadConfig, windows: dict[str, list[tuple[float, float]]], wall_minus_mono: float,
              player: RobotPlayer, watcher: CostmapWatcher, counter: PersonsCounter, sampler: ProcessSampler,
-             idle_rep: PublisherReport, load_rep: PublisherReport, logs: dict[str, list[LogLine]]) -> dict[str, Any]:
+             rep: PublisherReport, logs: dict[str, list[LogLine]]) -> dict[str, Any]:
     """Every figure of the run, per phase ('idle', 'load'), each a list of (t0, t1) monotonic intervals."""
     figs: dict[str, Any] = {"windows_s": {k: sum(t1 - t0 for t0, t1 in v) for k, v in windows.items()}}
-    switches = _first_switches(idle_rep, load_rep)
+    switches = rep.probe_switches
     for phase, intervals in windows.items():
         span = figs["windows_s"][phase]
         samples, decisions, updates, gaps, probe, ages = [], [], [], [], [], []
@@ -954,9 +996,10 @@ def _figures(cfg: LoadConfig, windows: dict[str, list[tuple[float, float]]], wal
             "persons": {"received": received, "received_hz": received / span, "age_at_receipt": percentiles_ms(ages)},
             "processes": _process_figures(sampler, intervals),
         }
-    figs["load_publisher"] = {"rate_hz": load_rep.rate_hz, "sent": load_rep.sent, "achieved_hz": load_rep.achieved_hz,
-                              "missed_slots": load_rep.missed_slots, "duration_s": load_rep.t_last_s - load_rep.t_first_s}
-    figs["idle_publisher"] = {"rate_hz": idle_rep.rate_hz, "sent": idle_rep.sent, "achieved_hz": idle_rep.achieved_hz}
+    figs["load_publisher"] = {"rate_hz": rep.load.rate_hz, "sent": rep.load.sent, "achieved_hz": rep.load.achieved_hz,
+                              "missed_slots": rep.load.missed_slots, "duration_s": rep.load.duration_s}
+    figs["idle_publisher"] = {"rate_hz": rep.base.rate_hz, "sent": rep.base.sent, "achieved_hz": rep.base.achieved_hz,
+                              "missed_slots": rep.base.missed_slots}
     figs["superseded_steps"] = player.superseded
     figs["nonfinite"] = player.nonfinite_steps + watcher.nonfinite
     return figs
@@ -1031,11 +1074,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     pub.add_argument("--persons", type=int, default=LOAD_PERSONS)
     pub.add_argument("--speed-mps", type=float, default=PERSON_SPEED_MPS)
     pub.add_argument("--wait-subscribers", type=int, default=0, help="wait for this many matched readers first")
+    pub.add_argument("--load-rate-hz", type=float, default=LOAD_RATE_HZ, help="rate of the load SIGUSR1 starts")
+    pub.add_argument("--load-s", type=float, default=0.0, help="duration of that load (s); 0: none")
     args = parser.parse_args(argv)
-    if not (args.rate_hz > 0 and args.duration_s > 0):
-        parser.error("--rate-hz and --duration-s must be > 0")
+    if not (args.rate_hz > 0 and args.duration_s > 0 and args.load_rate_hz > 0 and args.load_s >= 0):
+        parser.error("--rate-hz, --duration-s and --load-rate-hz must be > 0, --load-s >= 0")
     return publish_crowd(args.rate_hz, args.duration_s, args.epoch_s, args.report, args.persons, args.speed_mps,
-                         args.wait_subscribers)
+                         args.wait_subscribers, args.load_rate_hz, args.load_s)
 
 
 if __name__ == "__main__":

@@ -33,6 +33,7 @@ STEPS_BETWEEN_FAULTS = 3
 STEPS_WHILE_FIELD_DOWN = 2
 PERSONS_DOWN_S = 3.5
 LATE_SUBSCRIBER_WAIT_S = 5.0
+COSTMAP_QUIET_S = 1.0
 GOAL_TOLERANCE_M = 0.1
 # Static persons: the costmap changes only when a node restarts. The start-goal diagonal is
 # long enough (about 40 steps) for the three faults to fall inside the run.
@@ -107,8 +108,9 @@ def test_each_node_killed_and_restarted_in_turn_the_others_run_on_and_the_goal_i
         assert others_alive("comfort_field_node"), context()
         t_restart = restart("comfort_field_node")
         assert wait_for(lambda: watcher.between(t_restart, math.inf), STARTUP_TIMEOUT_S), context()
-        fresh = watcher.between(t_restart, math.inf)[0]
-        time.sleep(0.5)
+        # Its first grids follow its inputs arriving (persons, then the latched goal); then it is quiet.
+        assert wait_for(lambda: time.monotonic() - watcher.records[-1].t_recv_s >= COSTMAP_QUIET_S, STEP_TIMEOUT_S)
+        fresh = watcher.records[-1]
         late = CostmapWatcher(listener.node)
         assert wait_for(lambda: late.count() >= 1, LATE_SUBSCRIBER_WAIT_S), "no latched costmap for a late subscriber"
         assert late.records[0].stamp_s == fresh.stamp_s  # the latched copy, not a new grid
@@ -129,15 +131,20 @@ def test_each_node_killed_and_restarted_in_turn_the_others_run_on_and_the_goal_i
         #    goals, even though the robot reaches its pending step; a warning; then it returns
         t_recovered = time.monotonic()
         assert wait_for(lambda: len(steps_after(t_recovered)) >= STEPS_BETWEEN_FAULTS, STEP_TIMEOUT_S), context()
+        t_signal = time.monotonic()
         running["perception_stub_node"].send_signal(signal.SIGINT)
         assert running["perception_stub_node"].wait(10.0) == 0
-        t_gone = time.monotonic()
+        t_gone = time.monotonic()  # no persons after this
         time.sleep(PERSONS_DOWN_S)
         t_back = restart("perception_stub_node")
         stale_from = t_gone + INPUT_TIMEOUT_S + STALE_MARGIN_S
         assert not [s for s in player.steps if stale_from < s[0] < t_back], "step goals from stale persons"
-        assert [t for t in player.arrivals if t_gone + INPUT_TIMEOUT_S < t < t_back], "the robot never reached its step"
-        assert warnings_after(procs.log(logs["policy_node"]), "no step goals: persons missing or older than", wall(t_gone))
+        # The robot goes on reaching its steps until the persons go stale; the last time it
+        # reaches one, during the outage, no step goal follows.
+        last_arrival = max(t for t in player.arrivals if t < t_back)
+        assert last_arrival > t_signal, "the robot did not reach a step during the outage"
+        assert not [s for s in player.steps if last_arrival < s[0] < t_back], "a step goal answered stale input"
+        assert warnings_after(procs.log(logs["policy_node"]), "no step goals: persons missing or older than", wall(t_signal))
         assert wait_for(lambda: steps_after(t_back), RECOVERY_TIMEOUT_S), context()
 
         # 4. the run reaches the goal, with every node of the last generation still running
@@ -167,7 +174,7 @@ def test_a_persons_publisher_that_vanishes_stops_step_goals_with_throttled_warni
                                                             wait_subscribers=2))
         assert publisher.wait(STARTUP_TIMEOUT_S + run_s) == 0, procs.log("publisher")
         report = PublisherReport.read(tmp_path / "pub.json")
-        t_gone = report.t_last_s
+        t_gone = report.base.t_last_s
         time.sleep(max(t_gone + stale_s - time.monotonic(), 0.0))
         t_end = time.monotonic()
 
