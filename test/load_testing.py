@@ -41,7 +41,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from ros_testing import Listener, Processes, random_domain, ros_env  # noqa: E402
+from ros_testing import Listener, Processes, node_cmd, random_domain, ros_env  # noqa: E402
 
 from rlslm_ros.core.params import TaskParams  # noqa: E402
 from rlslm_ros.core.scenario import Person, Room, Scenario  # noqa: E402
@@ -96,8 +96,9 @@ STARTUP_TIMEOUT_S = 60.0
 WARMUP_STEPS = 5
 WARMUP_COSTMAPS = 5
 SAMPLE_PERIOD_S = 1.0
-# The publisher may fall this many periods behind and catch up; beyond, missed slots are skipped.
-CATCH_UP_PERIODS = 10
+# The publisher may fall this many periods behind and catch up (a burst, as a perception
+# pipeline that stalled would send); beyond, the missed slots are skipped and counted.
+CATCH_UP_PERIODS = 50
 # Slack on the publisher's own timing: start-up, the end of the load (s).
 PUBLISHER_EXIT_GRACE_S = 20.0
 MATCH_POLL_S = 0.05
@@ -267,6 +268,55 @@ class PublisherReport:
                    [(int(k), float(t)) for k, t in data["probe_switches"]])
 
 
+class CrowdEncoder:
+    """Serialise persons as a ``PoseArray`` CDR message with numpy, for ``Publisher.publish(bytes)``.
+
+    The load generator must not eat the CPU that the nodes under test need: building 50
+    ``Pose`` objects and converting them costs about 0.5 ms a message, this about 20 us. The
+    byte layout comes from rclpy's own serialisation of a template message (the poses are its
+    fixed-size tail, 7 float64 each), and :meth:`check` compares a round trip with
+    :func:`rlslm_ros.ros.conversions.persons_from_pose_array`.
+
+    :param n_persons: persons per message
+    :param frame_id: header frame
+    """
+
+    POSE_FLOATS = 7  # position x, y, z; orientation x, y, z, w
+
+    def __init__(self, n_persons: int, frame_id: str = FRAME_ID) -> None:
+        from rclpy.serialization import serialize_message
+
+        from rlslm_ros.ros import conversions as conv
+
+        self.n_persons = n_persons
+        self._template = serialize_message(conv.persons_to_pose_array(np.zeros((n_persons, 3)), frame_id))
+        self._poses_at = len(self._template) - n_persons * self.POSE_FLOATS * 8
+        self._order = "<" if self._template[1] == 1 else ">"
+
+    def encode(self, persons: np.ndarray, stamp_ns: int) -> bytes:
+        """The serialised message: persons (n, 3) x (m), y (m), yaw (rad); stamp (ns)."""
+        poses = np.zeros((self.n_persons, self.POSE_FLOATS), dtype=self._order + "f8")
+        poses[:, 0], poses[:, 1] = persons[:, 0], persons[:, 1]
+        poses[:, 5], poses[:, 6] = np.sin(0.5 * persons[:, 2]), np.cos(0.5 * persons[:, 2])
+        buf = bytearray(self._template)
+        struct.pack_into(self._order + "iI", buf, 4, stamp_ns // NS_PER_S, stamp_ns % NS_PER_S)
+        buf[self._poses_at:] = poses.tobytes()
+        return bytes(buf)
+
+    def check(self, persons: np.ndarray) -> None:
+        """Raise when a round trip through rclpy does not give ``persons`` back."""
+        from geometry_msgs.msg import PoseArray
+        from rclpy.serialization import deserialize_message
+
+        from rlslm_ros.ros import conversions as conv
+
+        msg = deserialize_message(self.encode(persons, 1234 * NS_PER_S + 5678), PoseArray)
+        back = conv.persons_from_pose_array(msg, FRAME_ID)
+        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        if not back.ok or stamp != (1234, 5678) or not np.allclose(back.value, persons, atol=1e-9):
+            raise RuntimeError(f"CrowdEncoder does not round-trip: {back.reason or stamp}")
+
+
 def publish_crowd(rate_hz: float, duration_s: float, epoch_s: float, report: Path, n_persons: int,
                   speed_mps: float, wait_subscribers: int = 0, load_rate_hz: float = LOAD_RATE_HZ,
                   load_s: float = 0.0) -> int:
@@ -279,7 +329,6 @@ def publish_crowd(rate_hz: float, duration_s: float, epoch_s: float, report: Pat
     from geometry_msgs.msg import PoseArray
     from rclpy.signals import SignalHandlerOptions
 
-    from rlslm_ros.ros import conversions as conv
     from rlslm_ros.ros.qos import STREAM_QOS
 
     wake, stop, load_requested = threading.Event(), threading.Event(), threading.Event()
@@ -294,6 +343,9 @@ def publish_crowd(rate_hz: float, duration_s: float, epoch_s: float, report: Pat
     node = rclpy.create_node("crowd_publisher")
     pub = node.create_publisher(PoseArray, "persons", STREAM_QOS)
     crowd = Crowd(n_persons, speed_mps)
+    encoder = CrowdEncoder(n_persons)
+    encoder.check(crowd.at(0.0))
+    clock = node.get_clock()
     base, load = RateStats(rate_hz), RateStats(load_rate_hz)
     phase, period = base, 1.0 / rate_hz
     load_end = math.nan
@@ -320,10 +372,10 @@ def publish_crowd(rate_hz: float, duration_s: float, epoch_s: float, report: Pat
                 wake.wait(min(next_t, load_end if phase is load else next_t) - now)
                 wake.clear()
                 continue
-            msg = conv.persons_to_pose_array(crowd.at(now - epoch_s), FRAME_ID)
-            msg.header.stamp = node.get_clock().now().to_msg()
+            persons = crowd.at(now - epoch_s)
+            data = encoder.encode(persons, clock.now().nanoseconds)
             t_pub = time.monotonic()
-            pub.publish(msg)
+            pub.publish(data)
             phase.count(t_pub)
             if base.sent + load.sent == 1:
                 print(PUBLISHING_MARK, flush=True)
@@ -777,13 +829,8 @@ def probe_latencies(switches: Sequence[tuple[int, float]], records: Sequence[Cos
 # ==============================================================================================
 
 def node_args(node: str, *params: str, debug: bool = False) -> list[str]:
-    """``-m rlslm_ros.nodes.<node> --ros-args -p ...`` for :meth:`Processes.start`."""
-    args = ["-m", f"rlslm_ros.nodes.{node}", "--ros-args"]
-    for p in params:
-        args += ["-p", p]
-    if debug:
-        args += ["--log-level", f"{node}:=debug"]
-    return args
+    """:func:`ros_testing.node_cmd`, with ``--log-level <node>:=debug`` when ``debug`` is set."""
+    return node_cmd(node, *params) + (["--log-level", f"{node}:=debug"] if debug else [])
 
 
 @dataclass
