@@ -900,8 +900,11 @@ def run_load(tmp: Path, cfg: LoadConfig = LoadConfig(), log: Callable[[str], Non
     tmp = Path(tmp)
     domain = random_domain()
     procs = Processes(tmp, ros_env(domain))
-    listener = Listener(domain, "load_test")
+    listener = Listener(domain, "load_robot")
     raise_thread_priority(listener.thread.native_id)
+    # The costmap and the persons count get their own node and executor thread, so that the
+    # robot's /step_goal callbacks never wait behind 500 Hz of /persons in one executor.
+    watch = Listener(domain, "load_watch")
     wall_minus_mono = time.time() - time.monotonic()
     epoch = time.monotonic()
     report = tmp / "crowd_publisher.json"
@@ -918,8 +921,8 @@ def run_load(tmp: Path, cfg: LoadConfig = LoadConfig(), log: Callable[[str], Non
         publisher = procs.start("crowd_publisher", publisher_args(
             IDLE_RATE_HZ, STARTUP_TIMEOUT_S + cfg.idle_s + cfg.load_s + IDLE_SETTLE_S + PUBLISHER_EXIT_GRACE_S, epoch,
             report, cfg.n_persons, wait_subscribers=PERSONS_READERS, load_rate_hz=cfg.load_rate_hz, load_s=cfg.load_s))
-        watcher = CostmapWatcher(listener.node)
-        counter = PersonsCounter(listener.node)
+        watcher = CostmapWatcher(watch.node)
+        counter = PersonsCounter(watch.node)
         player = RobotPlayer(listener.node, ROBOT_LANE_GOALS[0], ROBOT_LANE_GOALS[1:] + ROBOT_LANE_GOALS[:1],
                              travel_s=cfg.travel_s).start()
         log(f"[load] nodes started on ROS_DOMAIN_ID={domain}; waiting for step goals and costmaps")
@@ -958,6 +961,7 @@ def run_load(tmp: Path, cfg: LoadConfig = LoadConfig(), log: Callable[[str], Non
             sampler.stop()
         procs.stop_all()
         listener.close()
+        watch.close()
     result.exit_codes = {name: p.returncode for name, p in procs.procs}
     result.logs = {name: procs.log(name) for name, _ in procs.procs}
 
