@@ -814,10 +814,10 @@ def probe_latencies(switches: Sequence[tuple[int, float]], records: Sequence[Cos
         if not (t0_s <= t_pub <= t1_s - PROBE_MAX_LATENCY_S):
             continue
         spot = Crowd.probe_spot(k)
-        i = bisect.bisect_right(times, t_pub)
-        hit = next((r for r in records[i:] if r.t_recv_s - t_pub <= PROBE_MAX_LATENCY_S and r.probe_spot == spot
-                    ), None) if i < len(records) else None
-        if hit is None or hit.t_recv_s - t_pub > PROBE_MAX_LATENCY_S:
+        lo = bisect.bisect_right(times, t_pub)
+        hi = bisect.bisect_right(times, t_pub + PROBE_MAX_LATENCY_S)
+        hit = next((r for r in records[lo:hi] if r.probe_spot == spot), None)
+        if hit is None:
             missed += 1
         else:
             latencies.append(hit.t_recv_s - t_pub)
