@@ -244,6 +244,18 @@ def test_costmap_refuses_a_goal_inside_a_person_as_the_policy_does(context):
         goal_pub.publish(conv.pose_to_stamped(7.2, 5.0, 0.0, "map"))  # 0.2 m from the person
         spin_until(executor, lambda: False, 0.5)
         assert node.goal_xy.tolist() == [12.0, 5.0]  # the previous goal stays
+        # truncated CDR bytes on /persons (the node reads them raw) are skipped, not fatal
+        from rclpy.serialization import serialize_message
+
+        data = serialize_message(conv.persons_to_pose_array([[3.0, 3.0, 0.0], [4.0, 4.0, 0.0]], "map"))
+        warned = []
+        node._warn = lambda key, message: warned.append(message)
+        persons_pub.publish(data[:-20])
+        assert spin_until(executor, lambda: warned, 15.0)
+        assert warned[0].startswith("persons skipped: corrupt PoseArray: 2 poses need") and len(warned) == 1
+        assert node.persons.tolist() == [[7.0, 5.0, 0.0]]
+        persons_pub.publish(data)
+        assert spin_until(executor, lambda: len(node.persons) == 2, 15.0)
     finally:
         executor.shutdown()
         node.destroy_node()

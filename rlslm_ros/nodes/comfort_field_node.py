@@ -33,7 +33,7 @@ from rlslm_ros.ros.costmap import HEADING_MODES, GridSpec, agent_heading, comput
 from rlslm_ros.ros.lifecycle import ManagedNodeMixin, NodeIO
 from rlslm_ros.ros.qos import LATCHED_QOS, LATEST_ONLY_QOS, subscribe_goal
 from rlslm_ros.ros.node_params import NodeStartupError, ParamSpec, declare_all, make_validator, run_node
-from rlslm_ros.ros.stamp_monitor import StampMonitor
+from rlslm_ros.ros.stamp_monitor import StampMonitor, stamp_to_ns
 from rlslm_ros.ros.throttle import Throttle
 
 NODE_NAME = "comfort_field_node"
@@ -98,7 +98,7 @@ class ComfortFieldLogic(NodeIO):
 
     def _create_io(self) -> None:
         self.pub = self._publisher(OccupancyGrid, "social_costmap", LATCHED_QOS)
-        self._own(self.create_subscription(PoseArray, "persons", self._on_persons, LATEST_ONLY_QOS))
+        self._own(self.create_subscription(PoseArray, "persons", self._on_persons, LATEST_ONLY_QOS, raw=True))
         self._own(self.create_subscription(PoseStamped, "robot_pose", self._on_robot, LATEST_ONLY_QOS))
         for sub in subscribe_goal(self, "goal_pose", self._on_goal):
             self._own(sub)
@@ -152,18 +152,19 @@ class ComfortFieldLogic(NodeIO):
         if text is not None:
             self.get_logger().warning(text)
 
-    def _check_stamp(self, topic: str, msg) -> None:
-        """Warn (throttled) when a topic's header stamp jumps; the message is still used."""
-        jump = self.stamps.check_header(topic, msg.header)
+    def _check_stamp(self, topic: str, stamp_ns: int) -> None:
+        """Warn (throttled) when a topic's header stamp (ns) jumps; the message is still used."""
+        jump = self.stamps.check(topic, stamp_ns)
         if jump is not None:
             self._warn(f"stamp_{topic}", f"{jump}; message still used (staleness goes by receive time)")
 
-    def _on_persons(self, msg: PoseArray) -> None:
-        result = conv.persons_from_pose_array(msg, self.frame_id, self.params["max_persons"])
+    def _on_persons(self, data: bytes) -> None:
+        """``persons`` arrives raw (CDR bytes): decoding into numpy skips building rclpy objects."""
+        result, stamp_ns = conv.persons_from_cdr(data, self.frame_id, self.params["max_persons"])
         if not result.ok:
             self._warn("persons", f"persons skipped: {result.reason}")
             return
-        self._check_stamp("persons", msg)
+        self._check_stamp("persons", stamp_ns)
         self.persons_time = time.monotonic()
         if self.persons is None or self.persons.shape != result.value.shape or not np.array_equal(self.persons, result.value):
             self.persons = result.value
@@ -189,7 +190,7 @@ class ComfortFieldLogic(NodeIO):
         if not result.ok:
             self._warn("robot_pose", f"robot_pose skipped: {result.reason}")
             return
-        self._check_stamp("robot_pose", msg)
+        self._check_stamp("robot_pose", stamp_to_ns(msg.header.stamp.sec, msg.header.stamp.nanosec))
         old, new = self.robot, result.value
         self.robot = new
         # The robot matters only to the rolling window and to the robot_yaw heading mode.

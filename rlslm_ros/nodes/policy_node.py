@@ -47,7 +47,7 @@ from rlslm_ros.ros import input_checks as checks
 from rlslm_ros.ros.node_params import NodeStartupError, ParamSpec, declare_all, make_validator, run_node
 from rlslm_ros.ros.qos import LATEST_ONLY_QOS, STREAM_QOS, subscribe_goal
 from rlslm_ros.ros.stepper import StepEvent, StepTracker
-from rlslm_ros.ros.stamp_monitor import StampMonitor
+from rlslm_ros.ros.stamp_monitor import StampMonitor, stamp_to_ns
 from rlslm_ros.ros.throttle import Throttle
 
 NODE_NAME = "policy_node"
@@ -112,7 +112,7 @@ class PolicyLogic(NodeIO):
         # /social_plan is computed off the executor thread, so a step goal never waits for it.
         self.planner = LatestWorker(self._compute_plan, on_error=lambda exc: self._warn("plan", f"plan failed: {exc}"),
                                     name="social-plan")
-        self._own(self.create_subscription(PoseArray, "persons", self._on_persons, LATEST_ONLY_QOS))
+        self._own(self.create_subscription(PoseArray, "persons", self._on_persons, LATEST_ONLY_QOS, raw=True))
         self._own(self.create_subscription(PoseStamped, "robot_pose", self._on_robot, LATEST_ONLY_QOS))
         for sub in subscribe_goal(self, "goal_pose", self._on_goal):
             self._own(sub)
@@ -189,19 +189,20 @@ class PolicyLogic(NodeIO):
         if text is not None:
             self.get_logger().warning(text)
 
-    def _check_stamp(self, topic: str, msg) -> None:
-        """Warn (throttled) when a topic's header stamp jumps; the message is still used."""
-        jump = self.stamps.check_header(topic, msg.header)
+    def _check_stamp(self, topic: str, stamp_ns: int) -> None:
+        """Warn (throttled) when a topic's header stamp (ns) jumps; the message is still used."""
+        jump = self.stamps.check(topic, stamp_ns)
         if jump is not None:
             self._warn(f"stamp_{topic}", f"{jump}; message still used (staleness goes by receive time)")
 
-    def _on_persons(self, msg: PoseArray) -> None:
+    def _on_persons(self, data: bytes) -> None:
+        """``persons`` arrives raw (CDR bytes): decoding into numpy skips building rclpy objects."""
         t_in = time.perf_counter()
-        result = conv.persons_from_pose_array(msg, self.frame_id, self.params["max_persons"])
+        result, stamp_ns = conv.persons_from_cdr(data, self.frame_id, self.params["max_persons"])
         if not result.ok:
             self._warn("persons", f"persons skipped: {result.reason}")
             return
-        self._check_stamp("persons", msg)
+        self._check_stamp("persons", stamp_ns)
         self.persons_time = time.monotonic()
         self.tracker.set_persons(result.value)
         self._decide(t_in)
@@ -212,7 +213,7 @@ class PolicyLogic(NodeIO):
         if not result.ok:
             self._warn("robot_pose", f"robot_pose skipped: {result.reason}")
             return
-        self._check_stamp("robot_pose", msg)
+        self._check_stamp("robot_pose", stamp_to_ns(msg.header.stamp.sec, msg.header.stamp.nanosec))
         self.robot_time = time.monotonic()
         self.tracker.set_robot(*result.value)
         # Kept, but worth a warning: a localisation glitch, or someone walking into the robot.

@@ -29,6 +29,8 @@ from nav_msgs.msg import OccupancyGrid, Path
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
+from rlslm_ros.ros.cdr import RawPoseArray, decode_pose_array
+
 __all__ = [
     "Converted",
     "MAX_ABS_COORDINATE_M",
@@ -45,6 +47,8 @@ __all__ = [
     "pose_from_stamped",
     "persons_to_pose_array",
     "persons_from_pose_array",
+    "persons_from_raw",
+    "persons_from_cdr",
     "path_to_msg",
     "path_from_msg",
     "field_to_cost",
@@ -286,6 +290,83 @@ def persons_from_pose_array(
             return _reject(str(item.reason))
         out[i] = item.value
     return Converted(out)
+
+
+# Below this |sin|, |cos| pair the rotated x axis points straight up or down (no planar yaw).
+_VERTICAL_AXIS_EPS = 1e-12
+
+
+def persons_from_raw(raw: RawPoseArray, expected_frame: str, max_persons: int | None = None) -> Converted[np.ndarray]:
+    """:func:`persons_from_pose_array` on a PoseArray decoded by :func:`rlslm_ros.ros.cdr.decode_pose_array`,
+    vectorised: the same acceptance rule and the same rejection reasons, without rclpy objects.
+
+    :param raw: the decoded message (its ``poses`` shape (n, 7))
+    :param expected_frame: the only accepted frame
+    :param max_persons: reject messages with more poses than this (None: no limit)
+    """
+    reason = check_frame(raw.frame_id, expected_frame)
+    if reason is not None:
+        return _reject(reason)
+    count = len(raw.poses)
+    if max_persons is not None and count > max_persons:
+        return _reject(f"{count} persons exceed the limit of {max_persons}")
+    poses = raw.poses
+    x, y, z, q = poses[:, 0], poses[:, 1], poses[:, 2], poses[:, 3:7]
+    with np.errstate(all="ignore"):
+        # The same steps as yaw_from_quaternion, row-wise: scale by the largest component first.
+        scale = np.max(np.abs(q), axis=1)
+        safe_scale = np.where(scale > 0.0, scale, 1.0)[:, None]
+        scaled = q / safe_scale
+        scaled_norm = np.sqrt(np.sum(scaled * scaled, axis=1))
+        unit = scaled / np.where(scaled_norm > 0.0, scaled_norm, 1.0)[:, None]
+        qx, qy, qz, qw = unit.T
+        siny = 2.0 * (qw * qz + qx * qy)
+        cosy = 1.0 - 2.0 * (qy * qy + qz * qz)
+        good = (
+            np.isfinite(x) & np.isfinite(y) & (np.abs(x) <= MAX_ABS_COORDINATE_M) & (np.abs(y) <= MAX_ABS_COORDINATE_M)
+            & np.isfinite(z) & np.all(np.isfinite(q), axis=1) & (scale * scaled_norm >= QUATERNION_ZERO_NORM)
+            & ~((np.abs(siny) < _VERTICAL_AXIS_EPS) & (np.abs(cosy) < _VERTICAL_AXIS_EPS))
+        )
+    yaw = np.arctan2(siny, cosy)
+    out = np.stack([x, y, np.where(yaw <= -math.pi, math.pi, yaw)], axis=1)
+    # A flagged pose goes through the scalar reader, which words the reason (and has the last word).
+    for i in np.flatnonzero(~good):
+        row = poses[i]
+        pose = Pose(position=Point(x=float(row[0]), y=float(row[1]), z=float(row[2])),
+                    orientation=Quaternion(x=float(row[3]), y=float(row[4]), z=float(row[5]), w=float(row[6])))
+        item = pose_from_msg(pose, what=f"person {i}")
+        if not item.ok:
+            return _reject(str(item.reason))
+        out[i] = item.value
+    return Converted(out)
+
+
+def persons_from_cdr(data: bytes, expected_frame: str, max_persons: int | None = None) -> tuple[Converted[np.ndarray], int]:
+    """Persons from a serialised PoseArray (a ``raw=True`` subscription's bytes), and its stamp.
+
+    Plain XCDR1 is decoded straight into numpy (:mod:`rlslm_ros.ros.cdr`); anything else goes
+    through rclpy's deserialisation. Either way the acceptance rule and the reasons are those of
+    :func:`persons_from_pose_array`.
+
+    :param data: the CDR bytes
+    :param expected_frame: the only accepted frame
+    :param max_persons: reject messages with more poses than this (None: no limit)
+    :return: the persons (k, 3) or the rejection, and ``header.stamp`` (ns; 0 when unreadable)
+    """
+    try:
+        raw = decode_pose_array(data, max_persons)
+    except ValueError as exc:
+        return _reject(f"corrupt PoseArray: {exc}"), 0
+    if raw is None:
+        from rclpy.serialization import deserialize_message
+
+        try:
+            msg = deserialize_message(data, PoseArray)
+        except Exception as exc:  # rclpy raises its own error types for undecodable bytes
+            return _reject(f"corrupt PoseArray: {type(exc).__name__}"), 0
+        stamp_ns = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+        return persons_from_pose_array(msg, expected_frame, max_persons), stamp_ns
+    return persons_from_raw(raw, expected_frame, max_persons), raw.stamp_ns
 
 
 def path_to_msg(path: Any, frame_id: str, stamp: Time | None = None) -> Path:
