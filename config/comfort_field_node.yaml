@@ -14,6 +14,7 @@ comfort_field_node:
     heading_mode: goal         # goal | robot_yaw | fixed (DESIGN.md section 2)
     fixed_yaw_rad: 0.0
     slm_variant: full          # full | wo_hrsc | wo_hisc | wo_cac
+    field_threads: 2           # bands of rows computed in parallel (1: one thread)
     frame_id: map
     max_persons: 10000
     input_timeout_s: 2.0

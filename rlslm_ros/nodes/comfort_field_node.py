@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -61,6 +62,8 @@ PARAMS = (
     ParamSpec("heading_mode", "goal", "agent heading at each cell", choices=HEADING_MODES),
     ParamSpec("fixed_yaw_rad", 0.0, "agent yaw of heading_mode 'fixed' (rad)", low=-10.0, high=10.0),
     ParamSpec("slm_variant", "full", "SLM variant", choices=VARIANTS),
+    ParamSpec("field_threads", 2, "threads that compute bands of the grid in parallel (1: none)", low=1, high=16,
+              read_only=True),
     ParamSpec("frame_id", "map", "the fixed frame; inputs in another frame are skipped", read_only=True),
     ParamSpec("max_persons", 10000, "persons messages with more poses are skipped", low=0, high=1_000_000),
     ParamSpec("input_timeout_s", 2.0, "warn when persons are older than this (s)", low=0.01, high=3600.0),
@@ -81,12 +84,15 @@ class ComfortFieldLogic(NodeIO):
         self.throttle = Throttle(self.params["warn_throttle_s"])
         self.stamps = StampMonitor()
         self.timer = None
+        self.field_pool: ThreadPoolExecutor | None = None
         self.persons: np.ndarray | None = None
         self.persons_time = 0.0
         self.goal_xy: np.ndarray | None = None
         self.robot: tuple[float, float, float] | None = None
 
     def _configure(self) -> None:
+        threads = self.params["field_threads"]
+        self.field_pool = ThreadPoolExecutor(threads, thread_name_prefix="field") if threads > 1 else None
         self.grid = self._grid_from_params()
         self.slm = SLMParams.variant(self.params["slm_variant"])
         self.dirty = True
@@ -111,6 +117,9 @@ class ComfortFieldLogic(NodeIO):
 
     def _release(self) -> None:
         self.timer = None
+        if self.field_pool is not None:
+            self.field_pool.shutdown(wait=True)
+            self.field_pool = None
         # Inputs from before a cleanup are not trusted after it; a latched goal comes again.
         self.persons, self.goal_xy, self.robot = None, None, None
 
@@ -234,7 +243,7 @@ class ComfortFieldLogic(NodeIO):
         if used != self.params["heading_mode"] and used != self.heading_used:
             self.get_logger().info(f"heading_mode {self.params['heading_mode']!r} lacks its input; using {used!r} for now")
         self.heading_used = used
-        field = compute_field(grid, self.persons, heading, self.slm)
+        field = compute_field(grid, self.persons, heading, self.slm, self.field_pool, self.params["field_threads"])
         msg = conv.field_to_occupancy(
             field,
             (grid.origin_x_m, grid.origin_y_m),
@@ -257,6 +266,11 @@ class ComfortFieldLogic(NodeIO):
             )
             self.update_times_s.clear()
             self.last_summary = now
+
+
+    def destroy_node(self) -> None:
+        self._release()
+        super().destroy_node()
 
 
 class ComfortFieldNode(ComfortFieldLogic, Node):

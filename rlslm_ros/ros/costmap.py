@@ -8,6 +8,7 @@ evaluated at cell centres.
 from __future__ import annotations
 
 import math
+from concurrent.futures import Executor
 from dataclasses import dataclass
 from typing import Any
 
@@ -127,12 +128,28 @@ def agent_heading(
     return float(fixed_yaw_rad), "fixed"
 
 
-def compute_field(spec: GridSpec, persons: Any, heading: Any, params: SLMParams = SLMParams()) -> np.ndarray:
+def compute_field(
+    spec: GridSpec,
+    persons: Any,
+    heading: Any,
+    params: SLMParams = SLMParams(),
+    pool: Executor | None = None,
+    bands: int = 1,
+) -> np.ndarray:
     """The summed F' on the grid, shape (height_cells, width_cells), row 0 at the origin's y.
+
+    With a thread ``pool`` and ``bands`` > 1, bands of rows are computed in parallel: the
+    kernel releases the GIL, and each cell's sum is the same as in one pass, bit for bit.
 
     :param spec: the grid
     :param persons: shape (k, 3)
-    :param heading: an ``agent_yaw`` argument from :func:`agent_heading`
+    :param heading: an ``agent_yaw`` argument from :func:`agent_heading` (a scalar yaw or a goal point)
     :param params: SLM constants
+    :param pool: threads for the bands (None: one pass in this thread)
+    :param bands: how many bands of rows to split the grid into
     """
-    return comfort_field(spec.xs(), spec.ys(), persons, heading, params)
+    xs, ys = spec.xs(), spec.ys()
+    if pool is None or bands <= 1 or len(ys) < bands:
+        return comfort_field(xs, ys, persons, heading, params)
+    futures = [pool.submit(comfort_field, xs, rows, persons, heading, params) for rows in np.array_split(ys, bands)]
+    return np.vstack([f.result() for f in futures])
