@@ -27,3 +27,9 @@ def test_more_bands_than_rows_and_no_persons():
     with ThreadPoolExecutor(2) as pool:
         field = compute_field(spec, np.zeros((0, 3)), 0.0, pool=pool, bands=5)
     assert field.shape == (2, 10) and not field.any()
+
+
+def test_an_error_in_a_band_reaches_the_caller():
+    spec = GridSpec.from_size(0.0, 0.0, 1.0, 1.0, 0.1)
+    with ThreadPoolExecutor(2) as pool, pytest.raises(ValueError):
+        compute_field(spec, np.array([[0.5, 0.5, np.nan]]), 0.0, pool=pool, bands=4)

@@ -8,6 +8,7 @@ evaluated at cell centres.
 from __future__ import annotations
 
 import math
+import threading
 from concurrent.futures import Executor
 from dataclasses import dataclass
 from typing import Any
@@ -138,8 +139,11 @@ def compute_field(
 ) -> np.ndarray:
     """The summed F' on the grid, shape (height_cells, width_cells), row 0 at the origin's y.
 
-    With a thread ``pool`` and ``bands`` > 1, bands of rows are computed in parallel: the
-    kernel releases the GIL, and each cell's sum is the same as in one pass, bit for bit.
+    With a thread ``pool`` and ``bands`` > 1, the grid is split into bands of rows that the
+    calling thread and the pool's threads claim one at a time (the kernel releases the GIL).
+    The caller never waits for a pool thread to wake up: a band nobody has claimed yet it
+    computes itself, and it waits only for bands already running. Each cell's sum is the same
+    as in one pass, bit for bit.
 
     :param spec: the grid
     :param persons: shape (k, 3)
@@ -151,5 +155,32 @@ def compute_field(
     xs, ys = spec.xs(), spec.ys()
     if pool is None or bands <= 1 or len(ys) < bands:
         return comfort_field(xs, ys, persons, heading, params)
-    futures = [pool.submit(comfort_field, xs, rows, persons, heading, params) for rows in np.array_split(ys, bands)]
-    return np.vstack([f.result() for f in futures])
+    parts = np.array_split(ys, bands)
+    results: list[Any] = [None] * len(parts)
+    done = [threading.Event() for _ in parts]
+    lock = threading.Lock()
+    next_band = [0]
+
+    def work() -> None:
+        while True:
+            with lock:
+                i = next_band[0]
+                if i >= len(parts):
+                    return
+                next_band[0] += 1
+            try:
+                results[i] = comfort_field(xs, parts[i], persons, heading, params)
+            except BaseException as exc:  # re-raised in the caller
+                results[i] = exc
+            finally:
+                done[i].set()
+
+    for _ in range(len(parts) - 1):
+        pool.submit(work)
+    work()
+    for event in done:
+        event.wait()
+    for r in results:
+        if isinstance(r, BaseException):
+            raise r
+    return np.vstack(results)
