@@ -20,6 +20,10 @@ from rlslm_ros.core.scenario import load_scenario
 
 INPUT_TIMEOUT_S = 1.0
 WARN_THROTTLE_S = 1.0
+# The log line's stamp is read after the throttle's clock; a descheduled process (tens of ms on
+# this VM) shifts it, so gaps between logged warnings can look this much shorter (s). A broken
+# throttle would show the 0.1 s period of the staleness check instead.
+LOG_STAMP_JITTER_S = 0.1
 TRAVEL_S = 0.3
 # A step goal decided just before the input timeout may still be on its way this long after it (s).
 STALE_MARGIN_S = 0.3
@@ -190,7 +194,7 @@ def test_a_persons_publisher_that_vanishes_stops_step_goals_with_throttled_warni
         stale_window_s = t_end - (t_gone + INPUT_TIMEOUT_S)
         assert 2 <= len(stale) <= stale_window_s / WARN_THROTTLE_S + 1, procs.log("policy_node")
         gaps = [b.wall_s - a.wall_s for a, b in zip(stale, stale[1:])]
-        assert min(gaps) >= WARN_THROTTLE_S - 1e-3, gaps
+        assert min(gaps) >= WARN_THROTTLE_S - LOG_STAMP_JITTER_S, gaps
         assert all("similar in the last" in line.message for line in stale[1:]), [line.message for line in stale]
         # comfort_field_node keeps the last persons and says so, throttled too
         old = warnings_after(procs.log("comfort_field_node"), "the costmap shows the last known persons", wall(t_gone))
