@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import tempfile
 from pathlib import Path
@@ -38,18 +37,9 @@ sys.path.insert(0, str(ROOT))
 from load_testing import (  # noqa: E402
     COSTMAP_RATE_HZ, LOAD_DURATION_S, LOAD_PERSONS, LOAD_RATE_HZ, LOAD_WARMUP_S, LoadConfig, format_summary, run_load,
 )
+from rlslm_ros.core.jsonable import to_jsonable  # noqa: E402
 
 BENCH_IDLE_S = 20.0
-
-
-def _jsonable(value):
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 def main() -> int:
@@ -73,7 +63,7 @@ def main() -> int:
         result = run_load(Path(tmp), cfg, log=lambda m: print(m, file=sys.stderr))
     print(format_summary(result))
     if args.json:
-        args.json.write_text(json.dumps(_jsonable({"config": vars(cfg), "figures": result.figures,
+        args.json.write_text(json.dumps(to_jsonable({"config": vars(cfg), "figures": result.figures,
                                                    "alive_at_end": result.alive_at_end}), indent=2))
     return 0 if all(result.alive_at_end.values()) else 1
 

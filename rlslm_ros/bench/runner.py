@@ -12,13 +12,13 @@ also for ablation runs, so numbers compare across variants.
 
 from __future__ import annotations
 
-import math
 import multiprocessing
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from typing import Any, Callable, Optional, Sequence
 
 from rlslm_ros.bench.policies import MethodOptions, ModelMissingError, run_method
+from rlslm_ros.core.jsonable import to_jsonable
 from rlslm_ros.core.metrics import evaluate_path
 from rlslm_ros.core.params import SLMParams, TaskParams
 from rlslm_ros.core.paths import smooth_path
@@ -78,14 +78,6 @@ class Job:
         return self.label or self.policy
 
 
-def _finite_or_none(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, (list, tuple)):
-        return [_finite_or_none(v) for v in value]
-    return value
-
-
 def run_job(job: Job, task: TaskParams = TaskParams()) -> dict[str, Any]:
     """Run one job and measure it; never raises for a failing method.
 
@@ -112,10 +104,10 @@ def run_job(job: Job, task: TaskParams = TaskParams()) -> dict[str, Any]:
     record.update(
         reason=episode.reason,
         wall_time_s=episode.wall_time_s,
-        metrics={k: _finite_or_none(v) for k, v in metrics.as_dict().items()},
+        metrics=to_jsonable(metrics.as_dict()),
         path=episode.path.tolist(),
         smoothed=smooth_path(episode.path, task.smoothing_sigma_samples).tolist(),
-        info={k: _finite_or_none(v) for k, v in episode.info.items()},
+        info=to_jsonable(episode.info),
     )
     return record
 

@@ -32,6 +32,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from rlslm_ros.core.jsonable import to_jsonable
 from rlslm_ros.core.metrics import evaluate_path
 from rlslm_ros.core.params import TaskParams
 from rlslm_ros.core.scenario import Scenario, load_scenario
@@ -205,23 +206,11 @@ def run_demo(cfg: DemoConfig, log: Any = print) -> DemoResult:
     metrics = _score_run(recorded, robot, goals, scenario, cfg.sigma)
     metrics.update(goal_reached=reached, wall_time_s=round(wall_s, 2), scenario=scenario.name,
                    domain_id=domain, exit_codes=codes)
-    (out / "metrics.json").write_text(json.dumps(_jsonable(metrics), indent=1), encoding="utf-8")
+    (out / "metrics.json").write_text(json.dumps(to_jsonable(metrics), indent=1), encoding="utf-8")
     _plot_run(out / "path.png", scenario, metrics, robot, goals, bag_last_costmap(bag_dir) if recorded else None)
     log(f"[demo] {'goal reached' if reached else 'goal NOT reached'} in {wall_s:.1f} s; "
         f"{metrics.get('steps', 0)} steps, min distance {metrics.get('min_distance_m', math.nan):.2f} m -> {out}")
     return DemoResult(reached, out, metrics, codes)
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, (np.floating, np.integer)):
-        return _jsonable(value.item())
-    return value
 
 
 def bag_robot_path(bag_dir: Path) -> np.ndarray:
