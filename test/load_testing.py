@@ -41,7 +41,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from ros_testing import Listener, Processes, node_cmd, random_domain, ros_env  # noqa: E402
+from ros_testing import Listener, Processes, node_cmd, random_domain, ros_env, wait_until  # noqa: E402
 
 from rlslm_ros.core.params import TaskParams  # noqa: E402
 from rlslm_ros.core.scenario import Person, Room, Scenario  # noqa: E402
@@ -874,15 +874,6 @@ class LoadResult:
 NODES = ("policy_node", "comfort_field_node")
 
 
-def _wait(predicate: Callable[[], bool], timeout_s: float, period_s: float = 0.1) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(period_s)
-    return predicate()
-
-
 def run_load(tmp: Path, cfg: LoadConfig = LoadConfig(), log: Callable[[str], None] = lambda _m: None) -> LoadResult:
     """Run policy_node and comfort_field_node under the idle reference, the load, and the idle reference again.
 
@@ -926,7 +917,8 @@ def run_load(tmp: Path, cfg: LoadConfig = LoadConfig(), log: Callable[[str], Non
         player = RobotPlayer(listener.node, ROBOT_LANE_GOALS[0], ROBOT_LANE_GOALS[1:] + ROBOT_LANE_GOALS[:1],
                              travel_s=cfg.travel_s).start()
         log(f"[load] nodes started on ROS_DOMAIN_ID={domain}; waiting for step goals and costmaps")
-        up = _wait(lambda: len(player.steps) >= WARMUP_STEPS and watcher.count() >= WARMUP_COSTMAPS, STARTUP_TIMEOUT_S)
+        up = wait_until(lambda: len(player.steps) >= WARMUP_STEPS and watcher.count() >= WARMUP_COSTMAPS, STARTUP_TIMEOUT_S,
+                        period_s=0.1)
         dead = [n for n, p in started.items() if p.poll() is not None]
         if not up or dead:
             raise RuntimeError(f"nodes not up after {STARTUP_TIMEOUT_S:.0f} s (exited: {dead or 'none'}); logs in {tmp}")
@@ -941,9 +933,10 @@ def run_load(tmp: Path, cfg: LoadConfig = LoadConfig(), log: Callable[[str], Non
 
         log(f"[load] load: {cfg.n_persons} persons at {cfg.load_rate_hz:g} Hz for {cfg.load_s:g} s")
         publisher.send_signal(signal.SIGUSR1)
-        if not _wait(lambda: LOAD_MARK in procs.log("crowd_publisher"), STARTUP_TIMEOUT_S, period_s=0.02):
+        if not wait_until(lambda: LOAD_MARK in procs.log("crowd_publisher"), STARTUP_TIMEOUT_S, period_s=0.02):
             raise RuntimeError(f"the load did not start:\n{procs.log('crowd_publisher')}")
-        if not _wait(lambda: LOAD_DONE_MARK in procs.log("crowd_publisher"), cfg.load_s + PUBLISHER_EXIT_GRACE_S):
+        if not wait_until(lambda: LOAD_DONE_MARK in procs.log("crowd_publisher"), cfg.load_s + PUBLISHER_EXIT_GRACE_S,
+                          period_s=0.1):
             raise RuntimeError(f"the load did not end:\n{procs.log('crowd_publisher')}")
         sampler.sample()
 

@@ -53,6 +53,16 @@ def finite_pose(msg: Any) -> bool:
     return all(math.isfinite(v) for v in (p.x, p.y, p.z, q.x, q.y, q.z, q.w))
 
 
+def wait_until(predicate: Callable[[], bool], timeout_s: float, period_s: float = 0.05) -> bool:
+    """Poll ``predicate`` every ``period_s`` until it holds or ``timeout_s`` passes; its last value."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(period_s)
+    return predicate()
+
+
 def random_domain() -> int:
     """A domain id in 1..100 (random so parallel runs of other helpers do not cross-talk)."""
     return random.SystemRandom().randint(1, 100)
@@ -134,12 +144,7 @@ class Listener:
             return [t for t, _ in self.received.get(key, [])]
 
     def wait_for(self, predicate: Callable[[], bool], timeout_s: float, period_s: float = 0.05) -> bool:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if predicate():
-                return True
-            time.sleep(period_s)
-        return predicate()
+        return wait_until(predicate, timeout_s, period_s)
 
     def close(self) -> None:
         self.node.destroy_node()

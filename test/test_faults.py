@@ -17,6 +17,7 @@ from load_testing import (
     publisher_args,
 )
 from rlslm_ros.core.scenario import load_scenario
+from ros_testing import wait_until
 
 INPUT_TIMEOUT_S = 1.0
 WARN_THROTTLE_S = 1.0
@@ -51,15 +52,6 @@ persons:
   - {x: 7.0, y: 8.0, yaw: 2.3562}
   - {x: 11.0, y: 9.5, yaw: 3.1416}
 """
-
-
-def wait_for(predicate, timeout_s, period_s=0.05):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(period_s)
-    return predicate()
 
 
 def wall(t_mono):
@@ -102,39 +94,39 @@ def test_each_node_killed_and_restarted_in_turn_the_others_run_on_and_the_goal_i
         return "\n".join(f"--- {n}:\n{procs.log(log)[-2000:]}" for n, log in logs.items())
 
     try:
-        assert wait_for(lambda: len(player.steps) >= STEPS_BETWEEN_FAULTS and watcher.count() >= 1, STARTUP_TIMEOUT_S), context()
+        assert wait_until(lambda: len(player.steps) >= STEPS_BETWEEN_FAULTS and watcher.count() >= 1, STARTUP_TIMEOUT_S), context()
 
         # 1. comfort_field_node crashes: the robot walks on; the restarted node latches a new costmap
         running["comfort_field_node"].kill()
         assert running["comfort_field_node"].wait(10.0) == -signal.SIGKILL
         t_kill = time.monotonic()
-        assert wait_for(lambda: len(steps_after(t_kill)) >= STEPS_WHILE_FIELD_DOWN, STEP_TIMEOUT_S), context()
+        assert wait_until(lambda: len(steps_after(t_kill)) >= STEPS_WHILE_FIELD_DOWN, STEP_TIMEOUT_S), context()
         assert others_alive("comfort_field_node"), context()
         t_restart = restart("comfort_field_node")
-        assert wait_for(lambda: watcher.between(t_restart, math.inf), STARTUP_TIMEOUT_S), context()
+        assert wait_until(lambda: watcher.between(t_restart, math.inf), STARTUP_TIMEOUT_S), context()
         # Its first grids follow its inputs arriving (persons, then the latched goal); then it is quiet.
-        assert wait_for(lambda: time.monotonic() - watcher.records[-1].t_recv_s >= COSTMAP_QUIET_S, STEP_TIMEOUT_S)
+        assert wait_until(lambda: time.monotonic() - watcher.records[-1].t_recv_s >= COSTMAP_QUIET_S, STEP_TIMEOUT_S)
         fresh = watcher.records[-1]
         late = CostmapWatcher(listener.node)
-        assert wait_for(lambda: late.count() >= 1, LATE_SUBSCRIBER_WAIT_S), "no latched costmap for a late subscriber"
+        assert wait_until(lambda: late.count() >= 1, LATE_SUBSCRIBER_WAIT_S), "no latched costmap for a late subscriber"
         assert late.records[0].stamp_s == fresh.stamp_s  # the latched copy, not a new grid
         assert (late.records[0].width, late.records[0].height) == (300, 300)
 
         # 2. policy_node crashes: no steps while it is down; the restarted node resumes the run
         t_recovered = time.monotonic()
-        assert wait_for(lambda: len(steps_after(t_recovered)) >= STEPS_BETWEEN_FAULTS, STEP_TIMEOUT_S), context()
+        assert wait_until(lambda: len(steps_after(t_recovered)) >= STEPS_BETWEEN_FAULTS, STEP_TIMEOUT_S), context()
         running["policy_node"].kill()
         assert running["policy_node"].wait(10.0) == -signal.SIGKILL
         t_kill = time.monotonic()
         t_restart = restart("policy_node")
-        assert wait_for(lambda: steps_after(t_restart), RECOVERY_TIMEOUT_S), context()
+        assert wait_until(lambda: steps_after(t_restart), RECOVERY_TIMEOUT_S), context()
         assert others_alive("policy_node"), context()
         assert not [s for s in player.steps if t_kill + STALE_MARGIN_S < s[0] < t_restart]
 
         # 3. perception_stub_node stops (SIGINT): persons vanish; after input_timeout_s no step
         #    goals, even though the robot reaches its pending step; a warning; then it returns
         t_recovered = time.monotonic()
-        assert wait_for(lambda: len(steps_after(t_recovered)) >= STEPS_BETWEEN_FAULTS, STEP_TIMEOUT_S), context()
+        assert wait_until(lambda: len(steps_after(t_recovered)) >= STEPS_BETWEEN_FAULTS, STEP_TIMEOUT_S), context()
         t_signal = time.monotonic()
         running["perception_stub_node"].send_signal(signal.SIGINT)
         assert running["perception_stub_node"].wait(10.0) == 0
@@ -149,11 +141,11 @@ def test_each_node_killed_and_restarted_in_turn_the_others_run_on_and_the_goal_i
         assert last_arrival > t_signal, "the robot did not reach a step during the outage"
         assert not [s for s in player.steps if last_arrival < s[0] < t_back], "a step goal answered stale input"
         assert warnings_after(procs.log(logs["policy_node"]), "no step goals: persons missing or older than", wall(t_signal))
-        assert wait_for(lambda: steps_after(t_back), RECOVERY_TIMEOUT_S), context()
+        assert wait_until(lambda: steps_after(t_back), RECOVERY_TIMEOUT_S), context()
 
         # 4. the run reaches the goal, with every node of the last generation still running
         assert player.done.wait(RECOVERY_TIMEOUT_S), context()
-        assert wait_for(lambda: "goal reached" in procs.log(logs["policy_node"]), 5.0), context()
+        assert wait_until(lambda: "goal reached" in procs.log(logs["policy_node"]), 5.0), context()
         assert math.dist(player.pose[:2], scenario.goal) <= GOAL_TOLERANCE_M
         assert others_alive(None), context()
         assert player.nonfinite_steps == 0
@@ -203,6 +195,6 @@ def test_a_persons_publisher_that_vanishes_stops_step_goals_with_throttled_warni
         # a publisher that comes back brings the step goals back
         t_back = time.monotonic()
         procs.start("publisher-back", publisher_args(IDLE_RATE_HZ, 20.0, epoch, tmp_path / "back.json", n_persons=10))
-        assert wait_for(lambda: [s for s in player.steps if s[0] > t_back], STEP_TIMEOUT_S), procs.log("policy_node")
+        assert wait_until(lambda: [s for s in player.steps if s[0] > t_back], STEP_TIMEOUT_S), procs.log("policy_node")
     finally:
         player.stop()
