@@ -20,8 +20,11 @@ from __future__ import annotations
 
 from typing import Any, Sequence
 
-from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.lifecycle import LifecycleNode, LifecyclePublisher, LifecycleState, TransitionCallbackReturn
 from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rclpy.subscription import Subscription
+from rclpy.timer import Timer
 
 from rlslm_ros.ros.node_params import NodeStartupError
 
@@ -78,14 +81,13 @@ class NodeIO:
         self._release()
         node: Node = self  # type: ignore[assignment]
         for entity in reversed(getattr(self, "_entities", [])):
-            kind = type(entity).__name__
-            if kind == "LifecyclePublisher":
+            if isinstance(entity, LifecyclePublisher):  # before Publisher: it is one
                 node.destroy_lifecycle_publisher(entity)  # type: ignore[attr-defined]
-            elif kind == "Publisher":
+            elif isinstance(entity, Publisher):
                 node.destroy_publisher(entity)
-            elif kind == "Subscription":
+            elif isinstance(entity, Subscription):
                 node.destroy_subscription(entity)
-            elif kind == "Timer":
+            elif isinstance(entity, Timer):
                 node.destroy_timer(entity)
         self._entities = []
 
