@@ -154,11 +154,16 @@ def test_train_cli_rejects_bad_settings(capsys):
 # --- social behaviour emerges (default preset) ---------------------------------------------------
 
 @pytest.mark.slow
-def test_social_behaviour_emerges_with_the_default_preset(tmp_path):
-    """Diagonal line, person on it facing across: reach, keep 0.5 m, detour, pass behind."""
+@pytest.mark.parametrize("seed", [0, 5, 7])
+def test_social_behaviour_emerges_with_the_default_preset(tmp_path, seed):
+    """Diagonal line, person on it facing across: reach, keep 0.5 m, detour, pass behind.
+
+    Seeds 5 and 7 passed in front under the default preset without the optimum teacher
+    (docs/training_notes.md), so they show what the teacher adds.
+    """
     scen = save_scenarios([CHECK_SCENARIO], tmp_path / "check.yaml")
     out = tmp_path / "run"
-    assert train_cli.main(["--scenario", str(scen), "--out", str(out), "--seed", "0", "--no-progress",
+    assert train_cli.main(["--scenario", str(scen), "--out", str(out), "--seed", str(seed), "--no-progress",
                            "--no-tensorboard", "--device", "cpu"]) == 0
     ev = json.loads((out / "eval.json").read_text())
     check = social_check(np.array(ev["path"]), ev["success"], CHECK_SCENARIO)
@@ -200,3 +205,71 @@ def test_value_iteration_optimum_is_straight_when_alone_and_passes_behind_a_pers
     path = optimal_rollout(facing_across, gamma=0.8, sigma=0.5)
     check = social_check(path, bool(np.hypot(*(path[-1] - (5.5, 2.5))) < 0.45), facing_across)
     assert check["success"] and check["passes_behind"] is True and check["min_distance_m"] > 0.5
+
+
+# --- the optimum teacher of the default preset ------------------------------------------------
+
+def test_optimum_teacher_labels_point_at_the_goal_in_an_empty_room():
+    from rlslm_ros.core.scenario import Room
+    from rlslm_ros.training.teacher import OptimumTeacher
+
+    room = Room(5.0, 5.0)
+    teacher = OptimumTeacher(Scenario("alone", (1.0, 1.0), (4.0, 1.0), room=room), gamma=0.8, sigma=0.5)
+    # Heading k points along 2*pi*k/20: 0 is +x, 5 is +y, 10 is -x, 15 is -y.
+    np.testing.assert_array_equal(teacher.labels([[1.0, 1.0], [2.0, 1.0], [3.0, 1.0]]), [0, 0, 0])
+    np.testing.assert_array_equal(teacher.labels([[4.0, 4.0], [0.5, 1.0]]), [15, 0])
+    # Positions outside the room clip to its edge cells rather than failing.
+    assert teacher.labels([[-3.0, 1.0]])[0] == 0
+
+
+def test_teacher_needs_the_paper_observation():
+    with pytest.raises(ValueError, match="teacher_coef"):
+        TrainConfig(teacher_coef=1.0, obs_mode="generalist")
+    with pytest.raises(ValueError, match="teacher_coef"):
+        TrainConfig(teacher_coef=-1.0)
+
+
+def test_teacher_a2c_follows_its_teacher_and_saves_as_plain_a2c(tmp_path):
+    from stable_baselines3 import A2C
+
+    from rlslm_ros.core.scenario import Room
+    from rlslm_ros.training.teacher import OptimumTeacher
+    from rlslm_ros.training.train import fit
+
+    scene = Scenario("tiny", (1.0, 1.0), (4.0, 4.0), (Person(2.5, 2.5, 3 * math.pi / 4),), room=Room(5.0, 5.0))
+    agreement = {}
+    for coef in (0.0, 1.0):
+        config = resolve_config("default", overrides={"total_timesteps": 4000, "device": "cpu", "seed": 1,
+                                                      "teacher_coef": coef})
+        model, _ = fit(config, scene)
+        obs = model.rollout_buffer.observations.reshape(-1, model.observation_space.shape[0])
+        actions, _ = model.predict(obs, deterministic=True)
+        agreement[coef] = float(np.mean(actions == OptimumTeacher(scene, 0.8, 0.5).labels(obs[:, :2])))
+    assert type(model).__name__ == "TeacherA2C"
+    # After 50 updates plain A2C agrees with the optimum's 20-way choice on about 5% of its own
+    # states (chance); with the teacher step on well over half of them (0.59 when written).
+    assert agreement[0.0] < 0.25 and agreement[1.0] > 0.45, agreement
+    model.save(tmp_path / "m.zip")
+    with zipfile.ZipFile(tmp_path / "m.zip") as zf:
+        assert "teacher" not in json.loads(zf.read("data"))
+    plain = A2C.load(tmp_path / "m.zip", device="cpu")
+    np.testing.assert_array_equal(plain.predict(obs, deterministic=True)[0], actions)
+
+
+def test_demo_replay_anchors_a2c_to_its_pairs():
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from rlslm_ros.core.scenario import Room
+    from rlslm_ros.training.teacher import DemoReplay, teacher_a2c_class
+
+    scene = Scenario("tiny", (1.0, 1.0), (4.0, 4.0), room=Room(5.0, 5.0))
+    vec = DummyVecEnv([lambda: SocialNavEnv(scene) for _ in range(4)])
+    rng = np.random.default_rng(0)
+    demo_obs = np.column_stack([rng.uniform(0, 5, 64), rng.uniform(0, 5, 64)]).astype(np.float32)
+    replay = DemoReplay(demo_obs, np.full(64, 7), batch_size=32, seed=0)
+    model = teacher_a2c_class()("MlpPolicy", vec, n_steps=5, seed=0, device="cpu", teacher=replay, teacher_coef=1.0)
+    model.learn(2000)
+    # Heading 7 (126 deg) leads away from the goal, so A2C alone would never choose it everywhere.
+    assert np.mean(model.predict(demo_obs, deterministic=True)[0] == 7) > 0.9
+    with pytest.raises(ValueError):
+        DemoReplay(demo_obs, np.zeros(3), batch_size=8)

@@ -8,8 +8,10 @@ Two presets ship:
 - ``default``: the settings that reliably learn the social behaviour on a single scene
   (docs/training_notes.md gives the evidence): the same network, optimiser, reward, sigma and
   gamma; 8 environments x 10 steps per update, 50,000 steps, rewards scaled by 1/100 for the
-  learner, and exploring starts (training episodes start anywhere on the first 60% of the
-  start-goal line, up to 1 m aside; the evaluation starts at the real start).
+  learner, exploring starts (training episodes start anywhere on the first 60% of the
+  start-goal line, up to 1 m aside; the evaluation starts at the real start), and after each
+  update an imitation step toward the exact optimum of the same reward (``teacher_coef 1.0``,
+  :mod:`rlslm_ros.training.teacher`), which makes the side of the detour reliable.
 """
 
 from __future__ import annotations
@@ -53,6 +55,8 @@ class TrainConfig:
     :param start_lateral_m: exploring starts: plus a uniform lateral offset up to this (m)
     :param n_candidates: train this many models (seeds ``seed + 1000 * i``) and keep the one whose
         deterministic rollout from the real start earns the highest return (the task's own reward)
+    :param teacher_coef: weight of an extra imitation step per update toward the exact optimum of
+        the same reward (:mod:`rlslm_ros.training.teacher`); 0 = plain A2C
     :param sigma: weight of the social term
     :param slm_variant: ``full``, ``wo_hrsc``, ``wo_hisc`` or ``wo_cac``
     :param obs_mode: the environment's observation mode
@@ -80,6 +84,7 @@ class TrainConfig:
     start_spread: float = 0.0
     start_lateral_m: float = 0.0
     n_candidates: int = 1
+    teacher_coef: float = 0.0
     sigma: float = 0.5
     slm_variant: str = "full"
     obs_mode: str = "paper"
@@ -102,6 +107,10 @@ class TrainConfig:
             raise ValueError("config start_spread must be in [0, 1) and start_lateral_m >= 0")
         if self.sigma < 0 or self.ent_coef < 0 or self.vf_coef < 0 or self.max_grad_norm <= 0:
             raise ValueError("config sigma, ent_coef and vf_coef must be >= 0 and max_grad_norm > 0")
+        if not self.teacher_coef >= 0:
+            raise ValueError(f"config teacher_coef must be >= 0, got {self.teacher_coef!r}")
+        if self.teacher_coef > 0 and self.obs_mode != "paper":
+            raise ValueError("config teacher_coef > 0 needs obs_mode 'paper' (the teacher reads the agent position)")
         if not self.net_arch or any(int(w) <= 0 for w in self.net_arch):
             raise ValueError(f"config net_arch must be a non-empty list of positive widths, got {self.net_arch!r}")
 
@@ -116,6 +125,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "reward_scale": 0.01,
         "start_spread": 0.6,
         "start_lateral_m": 1.0,
+        "teacher_coef": 1.0,
     },
 }
 

@@ -213,14 +213,18 @@ INVESTIGATION: dict[str, tuple[str, dict[str, Any], Scenario]] = {
     "8 x 10, 50k + reward x 1/100, sigma 2 + exploring starts": (
         "paper", {"n_envs": 8, "n_steps": 10, "total_timesteps": 50_000, "reward_scale": 0.01, "start_spread": 0.6,
                   "start_lateral_m": 1.0, "sigma": 2.0}, CHECK_SCENARIO),
-    "default preset": ("default", {}, CHECK_SCENARIO),
-    "default, starts on 80% of the line, 2 m aside": ("default", {"start_spread": 0.8, "start_lateral_m": 2.0},
-                                                     CHECK_SCENARIO),
-    "default, 100k steps": ("default", {"total_timesteps": 100_000}, CHECK_SCENARIO),
-    "default, gamma 0.9": ("default", {"gamma": 0.9}, CHECK_SCENARIO),
-    "default, ent 0.01": ("default", {"ent_coef": 0.01}, CHECK_SCENARIO),
-    "default, best of 3 candidates by return": ("default", {"n_candidates": 3}, CHECK_SCENARIO),
-    "default, 16 envs, 100k steps": ("default", {"n_envs": 16, "total_timesteps": 100_000}, CHECK_SCENARIO),
+    "default without the teacher (the earlier default)": ("default", {"teacher_coef": 0.0}, CHECK_SCENARIO),
+    "default, starts on 80% of the line, 2 m aside": (
+        "default", {"teacher_coef": 0.0, "start_spread": 0.8, "start_lateral_m": 2.0}, CHECK_SCENARIO),
+    "default, 100k steps": ("default", {"teacher_coef": 0.0, "total_timesteps": 100_000}, CHECK_SCENARIO),
+    "default, gamma 0.9": ("default", {"teacher_coef": 0.0, "gamma": 0.9}, CHECK_SCENARIO),
+    "default, ent 0.01": ("default", {"teacher_coef": 0.0, "ent_coef": 0.01}, CHECK_SCENARIO),
+    "default, best of 3 candidates by return": ("default", {"teacher_coef": 0.0, "n_candidates": 3}, CHECK_SCENARIO),
+    "default, 16 envs, 100k steps": (
+        "default", {"teacher_coef": 0.0, "n_envs": 16, "total_timesteps": 100_000}, CHECK_SCENARIO),
+    "default preset (optimum teacher 1.0)": ("default", {}, CHECK_SCENARIO),
+    "default, optimum teacher 0.1": ("default", {"teacher_coef": 0.1}, CHECK_SCENARIO),
+    "paper + optimum teacher 1.0": ("paper", {"teacher_coef": 1.0}, CHECK_SCENARIO),
 }
 
 

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from rlslm_ros.core.params import TaskParams
+from rlslm_ros.core.params import SLMParams, TaskParams
 from rlslm_ros.core.scenario import Scenario
 from rlslm_ros.core.slm import discomfort
 
@@ -29,6 +29,7 @@ def optimal_q(
     task: TaskParams = TaskParams(),
     max_iterations: int = 2000,
     resolution_m: float = OPTIMUM_RESOLUTION_M,
+    params: SLMParams = SLMParams(),
 ) -> np.ndarray:
     """Optimal action values of the task's reward, by value iteration on a position grid.
 
@@ -43,6 +44,7 @@ def optimal_q(
     :param task: step length, headings, alpha, C
     :param max_iterations: value-iteration sweeps at most
     :param resolution_m: grid spacing h (m)
+    :param params: SLM constants (or an ablation variant)
     :return: Q of shape (n_headings, ny, nx), cell (j, i) at (i*h, j*h) m
     """
     h = resolution_m
@@ -61,7 +63,7 @@ def optimal_q(
         d_next = np.hypot(nxp - goal[0], nyp - goal[1])
         ok = (nxp >= 0) & (nxp <= scenario.room.width_m) & (nyp >= 0) & (nyp <= scenario.room.height_m)
         goal_k = ok & (d_next < l_m)
-        rs = discomfort(np.stack([nxp, nyp], axis=-1), np.full(gx.shape, yaw), persons) if len(persons) else 0.0
+        rs = discomfort(np.stack([nxp, nyp], axis=-1), np.full(gx.shape, yaw), persons, params) if len(persons) else 0.0
         r = (d_now - d_next) / l_m - task.alpha - sigma * rs
         rewards.append(np.where(~ok, -c, np.where(goal_k, c, r)))
         inside.append(ok & ~goal_k)

@@ -114,8 +114,15 @@ def _training_env(config: TrainConfig, scenario: Scenario, task: TaskParams) -> 
     return env
 
 
-def build_model(config: TrainConfig, vec_env: Any, tensorboard_log: str | None = None) -> Any:
-    """An SB3 A2C model for ``config`` (the paper's settings under the ``paper`` preset)."""
+def build_model(config: TrainConfig, vec_env: Any, tensorboard_log: str | None = None, teacher: Any = None) -> Any:
+    """An SB3 A2C model for ``config`` (the paper's settings under the ``paper`` preset).
+
+    :param config: the resolved settings
+    :param vec_env: the training environments
+    :param tensorboard_log: TensorBoard folder, or None
+    :param teacher: an :class:`~rlslm_ros.training.teacher.OptimumTeacher`; needed when
+        ``config.teacher_coef > 0``
+    """
     import torch
     from stable_baselines3 import A2C
 
@@ -126,7 +133,15 @@ def build_model(config: TrainConfig, vec_env: Any, tensorboard_log: str | None =
     policy_kwargs: dict[str, Any] = {"net_arch": {"pi": arch, "vf": list(arch)}}
     if config.obs_scale:
         policy_kwargs["features_extractor_class"] = BoundScaledExtractor
-    return A2C(
+    algo: Any = A2C
+    extra: dict[str, Any] = {}
+    if config.teacher_coef > 0:
+        if teacher is None:
+            raise ValueError("teacher_coef > 0 needs a teacher (see rlslm_ros.training.teacher)")
+        from rlslm_ros.training.teacher import teacher_a2c_class
+
+        algo, extra = teacher_a2c_class(), {"teacher": teacher, "teacher_coef": config.teacher_coef}
+    return algo(
         "MlpPolicy",
         vec_env,
         learning_rate=config.learning_rate,
@@ -144,6 +159,7 @@ def build_model(config: TrainConfig, vec_env: Any, tensorboard_log: str | None =
         seed=config.seed,
         device=config.device,
         verbose=0,
+        **extra,
     )
 
 
@@ -157,9 +173,16 @@ def _fit_one(config: TrainConfig, scenario: Any, task: TaskParams, callback: Any
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     set_random_seed(config.seed)
+    teacher = None
+    if config.teacher_coef > 0:
+        if not isinstance(scenario, Scenario):
+            raise ValueError("teacher_coef > 0 needs a single training scenario")
+        from rlslm_ros.training.teacher import OptimumTeacher
+
+        teacher = OptimumTeacher(scenario, config.gamma, config.sigma, task, SLMParams.variant(config.slm_variant))
     vec_env = DummyVecEnv([lambda: _training_env(config, scenario, task) for _ in range(config.n_envs)])
     vec_env.seed(config.seed)
-    model = build_model(config, vec_env, tensorboard_log)
+    model = build_model(config, vec_env, tensorboard_log, teacher)
     t0 = time.perf_counter()
     model.learn(config.total_timesteps, callback=callback, progress_bar=progress_bar, tb_log_name="a2c")
     train_time_s = time.perf_counter() - t0
