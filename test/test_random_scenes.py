@@ -60,3 +60,27 @@ def test_training_sampler_never_draws_evaluation_seeds():
     assert all(int(n.split("_")[1]) in EVAL_SEEDS for n in eval_names)
     with pytest.raises(ValueError, match="overlap"):
         SceneSampler(seeds=range(EVAL_SEEDS.start - 5, EVAL_SEEDS.start + 5))
+
+
+def test_hrsc_like_share_mixes_in_persons_on_the_line_facing_across():
+    mixed = SceneConfig(hrsc_like_share=0.3)
+    seeds = range(600)
+    hrsc_like, sides = 0, set()
+    for seed in seeds:
+        scene = random_scene(seed, mixed)
+        if not scene.description.startswith("HRSC-like"):
+            # The share draws from its own stream: every other scene is the one share 0 gives.
+            assert scene == random_scene(seed)
+            continue
+        hrsc_like += 1
+        (p,) = scene.persons
+        start, goal = np.array(scene.start), np.array(scene.goal)
+        unit = (goal - start) / np.linalg.norm(goal - start)
+        rel = np.array([p.x, p.y]) - start
+        assert abs(rel[0] * unit[1] - rel[1] * unit[0]) < 1e-9  # on the line
+        assert 0.3 <= rel @ unit / np.linalg.norm(goal - start) <= 0.7
+        off = math.atan2(math.sin(p.yaw - math.atan2(unit[1], unit[0])), math.cos(p.yaw - math.atan2(unit[1], unit[0])))
+        assert math.radians(30.0) < abs(off) < math.radians(150.0)
+        sides.add(off > 0)
+    # Binomial(600, 0.3): mean 180, sd 11.
+    assert 140 <= hrsc_like <= 220 and sides == {True, False}

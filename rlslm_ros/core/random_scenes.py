@@ -8,6 +8,11 @@ benchmark's test figures, so that no checkpoint is chosen on the test scenes.
 A scene holds 0 to ``max_persons`` persons, built from groups: singles, face-to-face pairs and
 circles of 3 or 4 facing their centre. A share of the groups stands near the start-goal line,
 where they matter; the rest stands anywhere in the room.
+
+Training may also mix in a share of HRSC-like scenes (``hrsc_like_share``): one person on the
+start-goal line, facing more than 30 degrees away from it, as in the HRSC evaluation suite but
+from the training seeds. The share is decided by a random stream of its own, so a config with
+share 0 (the default, and every held-out suite) gives exactly the scenes it always gave.
 """
 
 from __future__ import annotations
@@ -42,6 +47,8 @@ class SceneConfig:
     :param pair_gap_m: range of the gap between a facing pair (m)
     :param circle_radius_m: range of a circle group's radius (m)
     :param group_weights: relative odds of a single, a pair and a circle
+    :param hrsc_like_share: probability that a scene is HRSC-like instead (training only)
+    :param hrsc_min_angle_rad: an HRSC-like person faces more than this away from the line (rad)
     """
 
     min_persons: int = 0
@@ -55,7 +62,17 @@ class SceneConfig:
     pair_gap_m: tuple[float, float] = (1.0, 1.8)
     circle_radius_m: tuple[float, float] = (0.6, 1.0)
     group_weights: tuple[float, float, float] = (0.5, 0.3, 0.2)
+    hrsc_like_share: float = 0.0
+    hrsc_min_angle_rad: float = math.radians(30.0)
     room: Room = Room()
+
+
+# Stream key of the HRSC-like draw, so that it never disturbs the main scene draws of a seed.
+_HRSC_LIKE_STREAM = 7
+# Where along the line an HRSC-like person stands (fraction of the line), and the margin above
+# the minimum facing angle that keeps rounding off the limit (rad).
+_HRSC_LIKE_ALONG = (0.3, 0.7)
+_HRSC_LIKE_ANGLE_MARGIN_RAD = math.radians(1.0)
 
 
 def _group(rng: np.random.Generator, kind: int, centre: np.ndarray, cfg: SceneConfig) -> list[Person]:
@@ -90,13 +107,14 @@ def random_scene(seed: int, cfg: SceneConfig = SceneConfig(), task: TaskParams =
     :param cfg: the distribution's knobs
     :param task: step length and person clearance for validation
     """
-    rng = np.random.default_rng(seed)
     lo = cfg.wall_margin_m
     hi = np.array([cfg.room.width_m, cfg.room.height_m]) - cfg.wall_margin_m
-    while True:
-        start, goal = rng.uniform(lo, hi), rng.uniform(lo, hi)
-        if np.linalg.norm(goal - start) >= cfg.min_start_goal_m:
-            break
+    if cfg.hrsc_like_share > 0:
+        side_rng = np.random.default_rng([seed, _HRSC_LIKE_STREAM])
+        if side_rng.random() < cfg.hrsc_like_share:
+            return _hrsc_like_scene(seed, side_rng, cfg, task, lo, hi)
+    rng = np.random.default_rng(seed)
+    start, goal = _start_goal(rng, cfg, lo, hi)
     target = int(rng.integers(cfg.min_persons, cfg.max_persons + 1))
     persons: list[Person] = []
     weights = np.asarray(cfg.group_weights) / np.sum(cfg.group_weights)
@@ -127,6 +145,32 @@ def random_scene(seed: int, cfg: SceneConfig = SceneConfig(), task: TaskParams =
         return scenario.validate(f"random_scene(seed={seed})", task)
     except ScenarioError as exc:  # the placement rules above are stricter; this is a bug guard
         raise RuntimeError(f"random_scene produced an invalid scene: {exc}") from exc
+
+
+def _start_goal(rng: np.random.Generator, cfg: SceneConfig, lo: float, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    while True:  # rejection sampling; most draws are accepted
+        start, goal = rng.uniform(lo, hi), rng.uniform(lo, hi)
+        if np.linalg.norm(goal - start) >= cfg.min_start_goal_m:
+            return start, goal
+
+
+def _hrsc_like_scene(seed: int, rng: np.random.Generator, cfg: SceneConfig, task: TaskParams, lo: float,
+                     hi: np.ndarray) -> Scenario:
+    """One person on the start-goal line, facing more than ``hrsc_min_angle_rad`` away from it."""
+    start, goal = _start_goal(rng, cfg, lo, hi)
+    line = goal - start
+    xy = start + rng.uniform(*_HRSC_LIKE_ALONG) * line
+    low = cfg.hrsc_min_angle_rad + _HRSC_LIKE_ANGLE_MARGIN_RAD
+    yaw = math.atan2(line[1], line[0]) + rng.choice((-1.0, 1.0)) * rng.uniform(low, math.pi - low)
+    scenario = Scenario(
+        name=f"random_{seed}",
+        start=(float(start[0]), float(start[1])),
+        goal=(float(goal[0]), float(goal[1])),
+        persons=(Person(float(xy[0]), float(xy[1]), _wrap(yaw)),),
+        room=cfg.room,
+        description=f"HRSC-like training scene, seed {seed}",
+    )
+    return scenario.validate(f"random_scene(seed={seed}, HRSC-like)", task)
 
 
 def _fits(p: Person, placed: list[Person], start: np.ndarray, goal: np.ndarray, cfg: SceneConfig,

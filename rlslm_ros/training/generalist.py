@@ -4,7 +4,9 @@
 
 1. **Demonstrations.** The SLM-optimal oracle (:mod:`rlslm_ros.planners.oracle`) plans
    ``demo_scenes`` random training scenes, each at a sigma drawn from ``sigma_range``. Each
-   step of each plan becomes an (observation, relative action) pair.
+   step of each plan becomes an (observation, relative action) pair. A share
+   (``hrsc_like_share``) of all training scenes holds one person on the line facing across it,
+   where front and behind differ least in cost and imitation errs most.
 2. **Behaviour cloning.** The paper's A2C actor (``net_arch=[64,128,256,128,64]``) is fitted
    to the pairs by cross-entropy.
 3. **DAgger.** In each round the current policy drives ``dagger_episodes`` new scenes, with the
@@ -13,8 +15,9 @@
    on all pairs so far, and the critic on the discounted returns of those episodes, so that
    fine-tuning starts from a critic that knows the task.
 4. **A2C fine-tuning.** SB3's A2C, with its RMSprop optimiser, trains on ``n_envs`` SubprocVecEnv
-   copies of the generalist environment (random scenes, sigma drawn per episode). It is
-   evaluated on held-out validation scenes every ``eval_every`` steps. The best checkpoint of
+   copies of the generalist environment (random scenes, sigma drawn per episode). After every
+   A2C update, one cross-entropy step on a minibatch of the oracle's pairs (weight
+   ``a2c_imitation_coef``) keeps it from forgetting the warm start. It is evaluated on held-out validation scenes every ``eval_every`` steps. The best checkpoint of
    the whole run, the warm start included, is kept.
 
 The validation scenes come from ``VALIDATION_SEEDS``, and the benchmark's test scenes from
@@ -47,6 +50,7 @@ from rlslm_ros.core.generalist_policy import GENERALIST_FORMAT, GeneralistPolicy
 from rlslm_ros.core.random_scenes import TRAIN_SEEDS, VALIDATION_SEEDS, SceneConfig, SceneSampler, random_scene
 from rlslm_ros.core.scoring import oracle_plans, score_policy
 from rlslm_ros.planners.oracle import plan_oracle
+from rlslm_ros.training.teacher import DemoReplay, teacher_a2c_class
 
 __all__ = ["GeneralistConfig", "train_generalist", "generalist_score"]
 
@@ -71,12 +75,17 @@ class GeneralistConfig:
     :param bc_batch: minibatch size of the supervised fits
     :param a2c_steps: environment steps of A2C fine-tuning (0 skips it)
     :param a2c_learning_rate: RMSprop learning rate of fine-tuning
+    :param a2c_imitation_coef: weight of one cross-entropy step on a minibatch of the oracle's
+        pairs after each A2C update (:class:`~rlslm_ros.training.teacher.DemoReplay`); 0 is plain
+        A2C, which forgets the warm start
     :param n_envs: SubprocVecEnv copies (both cores)
     :param n_steps: steps per environment per A2C update
     :param gamma: discount factor of the critic and A2C
     :param ent_coef: entropy bonus of A2C
     :param sigma_range: sigma is drawn uniformly from this range per scene / episode
     :param max_persons: most persons in a training scene
+    :param hrsc_like_share: share of training scenes that are HRSC-like (one person on the line,
+        facing across it; :class:`~rlslm_ros.core.random_scenes.SceneConfig`)
     :param eval_scenes: validation scenes per evaluation
     :param eval_sigmas: sigmas of each evaluation
     :param eval_every: A2C steps between evaluations
@@ -96,12 +105,14 @@ class GeneralistConfig:
     bc_batch: int = 512
     a2c_steps: int = 100_000
     a2c_learning_rate: float = 5e-5
+    a2c_imitation_coef: float = 1.0
     n_envs: int = 2
     n_steps: int = 10
     gamma: float = 0.8
     ent_coef: float = 0.0
     sigma_range: tuple[float, float] = (0.0, SIGMA_MAX)
     max_persons: int = 8
+    hrsc_like_share: float = 0.15
     eval_scenes: int = 60
     eval_sigmas: tuple[float, ...] = (0.5, 1.0, 2.0)
     eval_every: int = 25_000
@@ -142,13 +153,18 @@ class GeneralistConfig:
         return dataclasses.replace(self, **changes)
 
 
+    def scene_config(self) -> SceneConfig:
+        """The training scene distribution (validation and test scenes use the plain one)."""
+        return SceneConfig(max_persons=self.max_persons, hrsc_like_share=self.hrsc_like_share)
+
+
 # --- demonstrations ---------------------------------------------------------------------------
 
-def _demo_job(args: tuple[int, float, int]) -> tuple[np.ndarray, np.ndarray]:
+def _demo_job(args: tuple[int, float, SceneConfig]) -> tuple[np.ndarray, np.ndarray]:
     """Oracle pairs for training scene ``seed`` at ``sigma``."""
-    seed, sigma, max_persons = args
+    seed, sigma, scene_cfg = args
     obs_builder = GeneralistObservation()
-    scene = random_scene(seed, SceneConfig(max_persons=max_persons))
+    scene = random_scene(seed, scene_cfg)
     plan = plan_oracle(scene, sigma=sigma)
     if not plan.success or plan.steps == 0:
         return np.zeros((0, obs_builder.size), np.float32), np.zeros(0, np.int64)
@@ -158,10 +174,10 @@ def _demo_job(args: tuple[int, float, int]) -> tuple[np.ndarray, np.ndarray]:
     return np.array(xs, np.float32), np.array(ys, np.int64)
 
 
-def _label_job(args: tuple[int, float, tuple[float, float], int]) -> int:
+def _label_job(args: tuple[int, float, tuple[float, float], SceneConfig]) -> int:
     """The oracle's first relative action from ``xy`` in training scene ``seed`` (-1: none)."""
-    seed, sigma, xy, max_persons = args
-    scene = random_scene(seed, SceneConfig(max_persons=max_persons))
+    seed, sigma, xy, scene_cfg = args
+    scene = random_scene(seed, scene_cfg)
     moved = dataclasses.replace(scene, start=(float(xy[0]), float(xy[1])))
     plan = plan_oracle(moved, sigma=sigma)
     if not plan.success or plan.steps == 0:
@@ -287,7 +303,7 @@ def _seed_everything(seed: int) -> Any:
 
 
 def _make_env(seed: int, cfg: GeneralistConfig) -> SocialNavEnv:
-    env = SocialNavEnv(SceneSampler(SceneConfig(max_persons=cfg.max_persons)), obs_mode="generalist",
+    env = SocialNavEnv(SceneSampler(cfg.scene_config()), obs_mode="generalist",
                        sigma_range=cfg.sigma_range)
     env.reset(seed=seed)
     return env
@@ -301,7 +317,6 @@ def train_generalist(cfg: GeneralistConfig, out_dir: str | Path, command: str = 
     logs under ``tb/``.
     """
     import torch
-    from stable_baselines3 import A2C
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
     from torch.utils.tensorboard import SummaryWriter
@@ -322,10 +337,10 @@ def train_generalist(cfg: GeneralistConfig, out_dir: str | Path, command: str = 
                          info_keywords=("is_success",))
     else:
         vec = DummyVecEnv([partial(_make_env, cfg.seed + 1, cfg)])
-    model = A2C(
+    model = teacher_a2c_class()(
         "MlpPolicy", vec, learning_rate=cfg.a2c_learning_rate, n_steps=cfg.n_steps, gamma=cfg.gamma,
         ent_coef=cfg.ent_coef, policy_kwargs={"net_arch": list(PAPER_NET_ARCH)}, seed=cfg.seed,
-        device=cfg.device, verbose=0, tensorboard_log=str(out / "tb"),
+        device=cfg.device, verbose=0, tensorboard_log=str(out / "tb"), teacher_coef=cfg.a2c_imitation_coef,
     )
     policy = model.policy
     actor_params = [p for n, p in policy.named_parameters() if not n.startswith("value_net")]
@@ -348,7 +363,7 @@ def train_generalist(cfg: GeneralistConfig, out_dir: str | Path, command: str = 
             model.save(out / "model.zip")
 
     # 1. demonstrations
-    demo_jobs = [(TRAIN_SEEDS.start + i, float(rng.uniform(*cfg.sigma_range)), cfg.max_persons)
+    demo_jobs = [(TRAIN_SEEDS.start + i, float(rng.uniform(*cfg.sigma_range)), cfg.scene_config())
                  for i in range(cfg.demo_scenes)]
     with tqdm(total=len(demo_jobs), desc="oracle demonstrations", unit="scene") as bar:
         pairs = _pool_map(_demo_job, demo_jobs, cfg.workers, bar)
@@ -373,13 +388,13 @@ def train_generalist(cfg: GeneralistConfig, out_dir: str | Path, command: str = 
             for _ in range(cfg.dagger_episodes):
                 seed, next_seed = next_seed, next_seed + 1
                 sigma = float(rng.uniform(*cfg.sigma_range))
-                scene = random_scene(seed, SceneConfig(max_persons=cfg.max_persons))
+                scene = random_scene(seed, cfg.scene_config())
                 ep_env = SocialNavEnv(scene, sigma=sigma, obs_mode="generalist")
                 obs, _ = ep_env.reset(seed=seed)
                 ep_obs, ep_rewards = [], []
                 for t in range(cfg.dagger_max_steps):
                     if t % cfg.dagger_label_every == 0:
-                        label_jobs.append((seed, sigma, tuple(ep_env.agent_xy), cfg.max_persons))
+                        label_jobs.append((seed, sigma, tuple(ep_env.agent_xy), cfg.scene_config()))
                         label_obs.append(obs)
                     ep_obs.append(obs)
                     action = shielded.act(obs, deterministic=bool(rng.random() < 0.7), rng=rng)
@@ -407,8 +422,9 @@ def train_generalist(cfg: GeneralistConfig, out_dir: str | Path, command: str = 
     keep_if_best("warm_start", 0)
     warm_wall_s = time.time() - started
 
-    # 4. A2C fine-tuning
+    # 4. A2C fine-tuning, anchored to the oracle's pairs by one imitation step per update
     episode_rows: list[dict[str, float]] = []
+    model.teacher = DemoReplay(xs, ys, cfg.bc_batch, seed=cfg.seed)
     if cfg.a2c_steps > 0:
         class _Periodic(BaseCallback):
             def __init__(self) -> None:
