@@ -47,6 +47,7 @@ from rlslm_ros import __version__
 from rlslm_ros.core.env import SocialNavEnv
 from rlslm_ros.core.features import SIGMA_MAX, GeneralistObservation
 from rlslm_ros.core.generalist_policy import GENERALIST_FORMAT, GeneralistPolicy
+from rlslm_ros.core.params import SLMParams
 from rlslm_ros.core.random_scenes import TRAIN_SEEDS, VALIDATION_SEEDS, SceneConfig, SceneSampler, random_scene
 from rlslm_ros.core.scoring import oracle_plans, score_policy
 from rlslm_ros.planners.oracle import plan_oracle
@@ -84,6 +85,8 @@ class GeneralistConfig:
     :param ent_coef: entropy bonus of A2C
     :param sigma_range: sigma is drawn uniformly from this range per scene / episode
     :param max_persons: most persons in a training scene
+    :param slm_variant: the SLM the oracle plans under and the probes and reward use: ``full``,
+        ``wo_hrsc``, ``wo_hisc`` or ``wo_cac`` (the paper's ablations)
     :param hrsc_like_share: share of training scenes that are HRSC-like (one person on the line,
         facing across it; :class:`~rlslm_ros.core.random_scenes.SceneConfig`)
     :param eval_scenes: validation scenes per evaluation
@@ -94,9 +97,9 @@ class GeneralistConfig:
     """
 
     seed: int = 0
-    demo_scenes: int = 1500
-    dagger_rounds: int = 5
-    dagger_episodes: int = 400
+    demo_scenes: int = 3000
+    dagger_rounds: int = 8
+    dagger_episodes: int = 600
     dagger_label_every: int = 2
     dagger_max_steps: int = 120
     bc_epochs: int = 15
@@ -112,6 +115,7 @@ class GeneralistConfig:
     ent_coef: float = 0.0
     sigma_range: tuple[float, float] = (0.0, SIGMA_MAX)
     max_persons: int = 8
+    slm_variant: str = "full"
     hrsc_like_share: float = 0.15
     eval_scenes: int = 60
     eval_sigmas: tuple[float, ...] = (0.5, 1.0, 2.0)
@@ -153,6 +157,13 @@ class GeneralistConfig:
         return dataclasses.replace(self, **changes)
 
 
+    def __post_init__(self) -> None:
+        SLMParams.variant(self.slm_variant)  # a bad name fails here, before any work
+
+    def slm_params(self) -> SLMParams:
+        """The SLM constants of ``slm_variant``."""
+        return SLMParams.variant(self.slm_variant)
+
     def scene_config(self) -> SceneConfig:
         """The training scene distribution (validation and test scenes use the plain one)."""
         return SceneConfig(max_persons=self.max_persons, hrsc_like_share=self.hrsc_like_share)
@@ -160,12 +171,12 @@ class GeneralistConfig:
 
 # --- demonstrations ---------------------------------------------------------------------------
 
-def _demo_job(args: tuple[int, float, SceneConfig]) -> tuple[np.ndarray, np.ndarray]:
+def _demo_job(args: tuple[int, float, SceneConfig, SLMParams]) -> tuple[np.ndarray, np.ndarray]:
     """Oracle pairs for training scene ``seed`` at ``sigma``."""
-    seed, sigma, scene_cfg = args
-    obs_builder = GeneralistObservation()
+    seed, sigma, scene_cfg, params = args
+    obs_builder = GeneralistObservation(params=params)
     scene = random_scene(seed, scene_cfg)
-    plan = plan_oracle(scene, sigma=sigma)
+    plan = plan_oracle(scene, sigma=sigma, params=params)
     if not plan.success or plan.steps == 0:
         return np.zeros((0, obs_builder.size), np.float32), np.zeros(0, np.int64)
     persons, goal = scene.persons_array(), np.asarray(scene.goal)
@@ -174,12 +185,12 @@ def _demo_job(args: tuple[int, float, SceneConfig]) -> tuple[np.ndarray, np.ndar
     return np.array(xs, np.float32), np.array(ys, np.int64)
 
 
-def _label_job(args: tuple[int, float, tuple[float, float], SceneConfig]) -> int:
+def _label_job(args: tuple[int, float, tuple[float, float], SceneConfig, SLMParams]) -> int:
     """The oracle's first relative action from ``xy`` in training scene ``seed`` (-1: none)."""
-    seed, sigma, xy, scene_cfg = args
+    seed, sigma, xy, scene_cfg, params = args
     scene = random_scene(seed, scene_cfg)
     moved = dataclasses.replace(scene, start=(float(xy[0]), float(xy[1])))
-    plan = plan_oracle(moved, sigma=sigma)
+    plan = plan_oracle(moved, sigma=sigma, params=params)
     if not plan.success or plan.steps == 0:
         return -1
     return GeneralistObservation().relative_action(int(plan.actions[0]), np.asarray(xy), np.asarray(scene.goal))
@@ -275,12 +286,12 @@ class _Evaluator:
         self.cfg = cfg
         scene_cfg = SceneConfig(max_persons=cfg.max_persons)
         self.scenes = [random_scene(VALIDATION_SEEDS.start + i, scene_cfg) for i in range(cfg.eval_scenes)]
-        self.oracle = oracle_plans(self.scenes, cfg.eval_sigmas, workers=cfg.workers)
+        self.oracle = oracle_plans(self.scenes, cfg.eval_sigmas, params=cfg.slm_params(), workers=cfg.workers)
         self.history: list[dict[str, Any]] = []
 
     def __call__(self, model: Any, stage: str, step: int) -> tuple[float, dict[float, dict[str, float]]]:
         policy = GeneralistPolicy(model, source=stage)
-        scores = score_policy(policy, self.scenes, self.cfg.eval_sigmas, self.oracle)
+        scores = score_policy(policy, self.scenes, self.cfg.eval_sigmas, self.oracle, params=self.cfg.slm_params())
         summaries = {s: sc.summary() for s, sc in scores.items()}
         value = generalist_score(summaries)
         row = {"stage": stage, "step": step, "score": value}
@@ -303,7 +314,7 @@ def _seed_everything(seed: int) -> Any:
 
 
 def _make_env(seed: int, cfg: GeneralistConfig) -> SocialNavEnv:
-    env = SocialNavEnv(SceneSampler(cfg.scene_config()), obs_mode="generalist",
+    env = SocialNavEnv(SceneSampler(cfg.scene_config()), obs_mode="generalist", slm_params=cfg.slm_params(),
                        sigma_range=cfg.sigma_range)
     env.reset(seed=seed)
     return env
@@ -363,7 +374,7 @@ def train_generalist(cfg: GeneralistConfig, out_dir: str | Path, command: str = 
             model.save(out / "model.zip")
 
     # 1. demonstrations
-    demo_jobs = [(TRAIN_SEEDS.start + i, float(rng.uniform(*cfg.sigma_range)), cfg.scene_config())
+    demo_jobs = [(TRAIN_SEEDS.start + i, float(rng.uniform(*cfg.sigma_range)), cfg.scene_config(), cfg.slm_params())
                  for i in range(cfg.demo_scenes)]
     with tqdm(total=len(demo_jobs), desc="oracle demonstrations", unit="scene") as bar:
         pairs = _pool_map(_demo_job, demo_jobs, cfg.workers, bar)
@@ -389,12 +400,13 @@ def train_generalist(cfg: GeneralistConfig, out_dir: str | Path, command: str = 
                 seed, next_seed = next_seed, next_seed + 1
                 sigma = float(rng.uniform(*cfg.sigma_range))
                 scene = random_scene(seed, cfg.scene_config())
-                ep_env = SocialNavEnv(scene, sigma=sigma, obs_mode="generalist")
+                ep_env = SocialNavEnv(scene, sigma=sigma, obs_mode="generalist", slm_params=cfg.slm_params())
                 obs, _ = ep_env.reset(seed=seed)
                 ep_obs, ep_rewards = [], []
                 for t in range(cfg.dagger_max_steps):
                     if t % cfg.dagger_label_every == 0:
-                        label_jobs.append((seed, sigma, tuple(ep_env.agent_xy), cfg.scene_config()))
+                        label_jobs.append((seed, sigma, tuple(ep_env.agent_xy), cfg.scene_config(),
+                                           cfg.slm_params()))
                         label_obs.append(obs)
                     ep_obs.append(obs)
                     action = shielded.act(obs, deterministic=bool(rng.random() < 0.7), rng=rng)
@@ -456,6 +468,7 @@ def train_generalist(cfg: GeneralistConfig, out_dir: str | Path, command: str = 
         "format": GENERALIST_FORMAT,
         "obs_mode": "generalist",
         "obs_size": GeneralistObservation().size,
+        "slm_variant": cfg.slm_variant,
         "package_version": __version__,
         "command": command,
         "seed": cfg.seed,
