@@ -103,3 +103,36 @@ def test_config_overrides_are_type_checked():
         GeneralistConfig().with_overrides({"demo_scenes": 1.5})
     with pytest.raises(ValueError, match="list of numbers"):
         GeneralistConfig().with_overrides({"eval_sigmas": "x"})
+
+
+def test_an_ablation_generalist_trains_and_probes_its_own_field(tmp_path):
+    from rlslm_ros.core.params import SLMParams
+
+    out = tmp_path / "wo_hrsc"
+    assert train_main(["--generalist", "--seed", "4", "--variant", "wo_hrsc", "--out", str(out), *TINY]) == 0
+    manifest = json.loads((out / "model.json").read_text())
+    assert manifest["slm_variant"] == "wo_hrsc" and manifest["config"]["slm_variant"] == "wo_hrsc"
+    policy = GeneralistPolicy.load(out / "model.zip")
+    assert policy.observation.params == SLMParams.variant("wo_hrsc") != SLMParams()
+    # A person facing away from the agent: without HRSC the rear is as uncomfortable as the front
+    # at the same distance, so the probes of the two fields must differ.
+    full_obs = GeneralistObservation().build(np.array([5.0, 5.0]), np.array([10.0, 5.0]),
+                                             np.array([[6.5, 5.0, 0.0]]), 1.0, policy.room)
+    ablated_obs = policy.observation.build(np.array([5.0, 5.0]), np.array([10.0, 5.0]),
+                                           np.array([[6.5, 5.0, 0.0]]), 1.0, policy.room)
+    assert not np.allclose(full_obs, ablated_obs)
+    # The bundled model is the full SLM's; an ablation is never installed over it.
+    with pytest.raises(ValueError, match="--install"):
+        train_main(["--generalist", "--variant", "wo_cac", "--out", str(tmp_path / "x"), "--install", *TINY])
+    with pytest.raises(ValueError, match="unknown SLM"):
+        GeneralistConfig(slm_variant="wo_everything")
+
+
+def test_a_manifest_with_an_unknown_variant_is_refused(tmp_path, tiny_run):
+    bad = tmp_path / "bad.zip"
+    bad.write_bytes((tiny_run / "model.zip").read_bytes())
+    manifest = json.loads((tiny_run / "model.json").read_text())
+    manifest["slm_variant"] = "wo_everything"
+    bad.with_suffix(".json").write_text(json.dumps(manifest))
+    with pytest.raises(ModelFileError, match="bad.zip.*SLM variant 'wo_everything'.*unknown SLM"):
+        GeneralistPolicy.load(bad)

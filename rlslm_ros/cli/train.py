@@ -55,12 +55,15 @@ def main_generalist(args: argparse.Namespace, argv: Sequence[str] | None) -> int
     from rlslm_ros.training.generalist import GeneralistConfig, install_model, train_generalist
 
     overrides = dict(parse_override(text) for text in args.overrides)
-    for key, value in (("seed", args.seed), ("device", args.device), ("a2c_steps", args.steps)):
+    for key, value in (("seed", args.seed), ("device", args.device), ("a2c_steps", args.steps),
+                       ("slm_variant", args.variant)):
         if value is not None:
             overrides[key] = value
     config = GeneralistConfig().with_overrides(overrides)
     words = list(argv) if argv is not None else sys.argv[1:]
     command = "rlslm-train " + " ".join(shlex.quote(w) for w in words)
+    if args.install and config.slm_variant != "full":
+        raise ValueError("--install replaces the bundled full-SLM model; an ablation variant is kept in --out")
     best = train_generalist(config, args.out, command=command)
     if args.install:
         dest = install_model(best, share_dirs()[0] / DEFAULT_MODEL)

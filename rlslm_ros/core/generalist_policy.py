@@ -26,6 +26,7 @@ from __future__ import annotations
 import json
 import math
 import zipfile
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -33,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from rlslm_ros.core.features import INTIMATE_M, GeneralistObservation
-from rlslm_ros.core.params import TaskParams
+from rlslm_ros.core.params import SLMParams, TaskParams
 from rlslm_ros.core.scenario import Room
 
 __all__ = [
@@ -302,6 +303,12 @@ class GeneralistPolicy:
             )
         if info.obs_shape is not None:
             _check_spaces(str(path), info.obs_shape, info.n_actions, info.action_space, observation)
+        # An ablation model probes the field of the SLM variant it was trained under.
+        variant = (manifest or {}).get("slm_variant", "full")
+        try:
+            observation = dataclasses.replace(observation, params=SLMParams.variant(variant))
+        except (ValueError, TypeError, AttributeError) as exc:
+            raise ModelFileError(f"model file {str(path)!r}: its manifest names SLM variant {variant!r}: {exc}") from exc
         from rlslm_ros.core.rollout import load_sb3_model
 
         return cls(load_sb3_model(path, device), observation, shield=shield, room=room, source=str(path))
