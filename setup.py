@@ -43,6 +43,8 @@ setup(
         *tree_data_files("models"),
     ],
     install_requires=["setuptools"],
+    # rlslm-bench --ray-address runs its jobs on a Ray cluster (rlslm_ros.bench.runner.RAY_REQUIREMENT).
+    extras_require={"ray": ["ray[default]==2.60.0"]},
     zip_safe=True,
     maintainer="rlslm_ros maintainers",
     maintainer_email="maintainers@rlslm-ros.org",

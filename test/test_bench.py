@@ -2,7 +2,7 @@
 end to end, a tiny --paper run, and the optional Ray backend."""
 
 import csv
-import importlib.util
+import sys
 import json
 import math
 import time
@@ -23,7 +23,6 @@ from rlslm_ros.core.generators import single_suite
 from rlslm_ros.core.random_scenes import EVAL_SEEDS
 from rlslm_ros.core.scenario import Person, Room, Scenario, save_scenarios
 
-HAS_RAY = importlib.util.find_spec("ray") is not None
 # Along the lattice heading 0 (+x): the straight line is exactly a lattice path.
 OPEN_SPACE = Scenario("open", (2.0, 7.5), (13.0, 7.5), (), Room(15.0, 15.0))
 ONE_PERSON = Scenario("one", (2.0, 7.5), (13.0, 7.5), (Person(7.5, 7.6, math.pi / 2),), Room(15.0, 15.0))
@@ -274,8 +273,9 @@ def test_bad_arguments_give_one_line_errors(tmp_path, capsys):
         assert message in err and len(err.splitlines()) == 1, err
 
 
-@pytest.mark.skipif(HAS_RAY, reason="ray is installed; the missing-ray error cannot happen")
-def test_ray_address_without_ray_is_a_one_line_error(tmp_path, capsys):
+def test_ray_address_without_ray_is_a_one_line_error(tmp_path, capsys, monkeypatch):
+    # The test environment installs Ray; hiding it makes `import ray` fail as on a machine without it.
+    monkeypatch.setitem(sys.modules, "ray", None)
     assert run_cli(bench_main, ["--ray-address", "auto", "--out", str(tmp_path / "o"), "--quick"]) == 1
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "needs Ray" in err and "pip install 'ray[default]==" in err
