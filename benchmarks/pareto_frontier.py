@@ -6,8 +6,11 @@ SLM discomfort any lattice policy can reach at each mean path-length ratio. A me
 any SLM policy at equal or shorter length.
 
     .venv/bin/python benchmarks/pareto_frontier.py [--sigmas 0.5,2,8,12,16] [--json out.json]
+        [--results docs/results/paper/results.json --png frontier.png]
 
 Scenes: the generated single, multi, HRSC and MLD suites (112 scenes), as in ``rlslm-bench``.
+With ``--results``, the methods of an ``rlslm-bench`` run on the same suites are drawn on the
+same axes (their mean over the successful episodes of those four suites).
 """
 
 from __future__ import annotations
@@ -32,11 +35,56 @@ def _point(args: tuple[Scenario, float]) -> tuple[float, float]:
     return m.discomfort, m.path_length_ratio
 
 
+GENERATED_SUITES = ("single", "multi", "hrsc", "mld")
+
+
+def method_points(results_json: Path) -> dict[str, tuple[float, float]]:
+    """Mean (path-length ratio, discomfort) per method over the generated suites of a bench run."""
+    episodes = json.loads(results_json.read_text(encoding="utf-8"))["episodes"]
+    by_policy: dict[str, list[tuple[float, float]]] = {}
+    for ep in episodes:
+        if ep["experiment"] != "bench" or ep["suite"] not in GENERATED_SUITES or ep["status"] != "ok":
+            continue
+        m = ep["metrics"]
+        if m["success"]:
+            by_policy.setdefault(ep["label"], []).append((m["path_length_ratio"], m["discomfort"]))
+    return {k: tuple(np.mean(v, axis=0)) for k, v in by_policy.items()}
+
+
+def plot(rows: list[dict], methods: dict[str, tuple[float, float]], out: Path) -> None:
+    """The frontier (oracle over sigma) with the methods' points."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.4), dpi=120)
+    xs = [r["mean_path_length_ratio"] for r in rows]
+    ys = [r["mean_discomfort"] for r in rows]
+    ax.plot(xs, ys, "-o", color="0.3", label="SLM frontier (oracle, sigma sweep)")
+    for r in rows:
+        ax.annotate(f"σ={r['sigma']:g}", (r["mean_path_length_ratio"], r["mean_discomfort"]),
+                    textcoords="offset points", xytext=(4, 4), fontsize=7, color="0.3")
+    for name, (x, y) in sorted(methods.items()):
+        ax.plot([x], [y], "s", label=name)
+    ax.set_xlabel("mean path-length ratio")
+    ax.set_ylabel("mean SLM discomfort (full SLM)")
+    ax.set_title("Comfort against length on the generated suites")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out)
+    plt.close(fig)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sigmas", default="0,0.5,1,2,4,8,12,16", help="comma-separated sigmas")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--results", type=Path, default=None, help="an rlslm-bench results.json to overlay")
+    parser.add_argument("--png", type=Path, default=None, help="write the figure here")
     args = parser.parse_args()
     scenes = single_suite() + multi_suite() + hrsc_suite() + mld_suite()
     rows = []
@@ -47,8 +95,14 @@ def main() -> None:
                          "mean_path_length_ratio": float(points[:, 1].mean()), "scenes": len(scenes)})
             print(f"oracle sigma {sigma:>5g}: mean discomfort {rows[-1]['mean_discomfort']:.3f} at path-length "
                   f"ratio {rows[-1]['mean_path_length_ratio']:.3f} ({len(scenes)} scenes)", flush=True)
+    methods = method_points(args.results) if args.results is not None else {}
+    for name, (x, y) in sorted(methods.items()):
+        print(f"{name:>20}: mean discomfort {y:.3f} at path-length ratio {x:.3f}")
     if args.json is not None:
-        args.json.write_text(json.dumps(rows, indent=1), encoding="utf-8")
+        args.json.write_text(json.dumps({"frontier": rows, "methods": methods}, indent=1), encoding="utf-8")
+    if args.png is not None:
+        plot(rows, methods, args.png)
+        print(f"-> {args.png}")
 
 
 if __name__ == "__main__":
