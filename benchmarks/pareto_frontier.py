@@ -36,18 +36,27 @@ def _point(args: tuple[Scenario, float]) -> tuple[float, float]:
 
 
 GENERATED_SUITES = ("single", "multi", "hrsc", "mld")
+# Methods whose path depends on sigma (the baselines ignore it).
+SIGMA_DEPENDENT = ("rlslm", "oracle", "rlslm-per-scenario")
 
 
-def method_points(results_json: Path) -> dict[str, tuple[float, float]]:
-    """Mean (path-length ratio, discomfort) per method over the generated suites of a bench run."""
-    episodes = json.loads(results_json.read_text(encoding="utf-8"))["episodes"]
+def method_points(results_json: Path, tag_sigma: bool = False) -> dict[str, tuple[float, float]]:
+    """Mean (path-length ratio, discomfort) per method over the generated suites of a bench run.
+
+    :param tag_sigma: append the run's sigma to each sigma-dependent method's name
+    """
+    run = json.loads(results_json.read_text(encoding="utf-8"))
+    episodes = run["episodes"]
     by_policy: dict[str, list[tuple[float, float]]] = {}
     for ep in episodes:
         if ep["experiment"] != "bench" or ep["suite"] not in GENERATED_SUITES or ep["status"] != "ok":
             continue
         m = ep["metrics"]
         if m["success"]:
-            by_policy.setdefault(ep["label"], []).append((m["path_length_ratio"], m["discomfort"]))
+            name = ep["label"]
+            if tag_sigma and name in SIGMA_DEPENDENT:
+                name = f"{name} (σ={run['sigma']:g})"
+            by_policy.setdefault(name, []).append((m["path_length_ratio"], m["discomfort"]))
     return {k: tuple(np.mean(v, axis=0)) for k, v in by_policy.items()}
 
 
@@ -83,7 +92,8 @@ def main() -> None:
     parser.add_argument("--sigmas", default="0,0.5,1,2,4,8,12,16", help="comma-separated sigmas")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--json", type=Path, default=None)
-    parser.add_argument("--results", type=Path, default=None, help="an rlslm-bench results.json to overlay")
+    parser.add_argument("--results", type=Path, nargs="*", default=[],
+                        help="rlslm-bench results.json files to overlay (e.g. runs at several --sigma)")
     parser.add_argument("--png", type=Path, default=None, help="write the figure here")
     args = parser.parse_args()
     scenes = single_suite() + multi_suite() + hrsc_suite() + mld_suite()
@@ -95,7 +105,9 @@ def main() -> None:
                          "mean_path_length_ratio": float(points[:, 1].mean()), "scenes": len(scenes)})
             print(f"oracle sigma {sigma:>5g}: mean discomfort {rows[-1]['mean_discomfort']:.3f} at path-length "
                   f"ratio {rows[-1]['mean_path_length_ratio']:.3f} ({len(scenes)} scenes)", flush=True)
-    methods = method_points(args.results) if args.results is not None else {}
+    methods: dict[str, tuple[float, float]] = {}
+    for results in args.results:
+        methods.update(method_points(results, tag_sigma=len(args.results) > 1))
     for name, (x, y) in sorted(methods.items()):
         print(f"{name:>20}: mean discomfort {y:.3f} at path-length ratio {x:.3f}")
     if args.json is not None:
