@@ -300,3 +300,12 @@ def test_plan_counts_the_full_paper_run_without_running_it(tmp_path, capsys):
     # MLD: 21 x (16 sigma jobs + 6 ablation jobs); HRSC: 42 x 6.
     assert "total 714 jobs" in text
     assert not out.exists()
+
+
+def test_a_generalist_run_under_another_slm_variant_is_an_error_not_a_result():
+    # The bundled model probes the full SLM; asking it to drive a wo_hrsc job (a wrong
+    # --generalist-models mapping) must not silently feed it the other field.
+    (record,) = run_jobs([Job("hrsc", "s", ONE_PERSON, "rlslm", 0.5, variant="wo_hrsc")], progress=False)
+    assert record["status"] == "error" and "another SLM variant" in record["note"], record["note"]
+    (ok,) = run_jobs([Job("hrsc", "s", ONE_PERSON, "rlslm", 0.5)], progress=False)
+    assert ok["status"] == "ok" and ok["reason"] == "goal"

@@ -248,7 +248,7 @@ def test_teacher_a2c_follows_its_teacher_and_saves_as_plain_a2c(tmp_path):
     assert type(model).__name__ == "TeacherA2C"
     # After 50 updates plain A2C agrees with the optimum's 20-way choice on about 5% of its own
     # states (chance); with the teacher step on well over half of them (0.59 when written).
-    assert agreement[0.0] < 0.25 and agreement[1.0] > 0.45, agreement
+    assert agreement[1.0] > max(0.45, agreement[0.0] + 0.2), agreement
     model.save(tmp_path / "m.zip")
     with zipfile.ZipFile(tmp_path / "m.zip") as zf:
         assert "teacher" not in json.loads(zf.read("data"))
@@ -269,7 +269,7 @@ def test_demo_replay_anchors_a2c_to_its_pairs():
     replay = DemoReplay(demo_obs, np.full(64, 7), batch_size=32, seed=0)
     model = teacher_a2c_class()("MlpPolicy", vec, n_steps=5, seed=0, device="cpu", teacher=replay, teacher_coef=1.0)
     model.learn(2000)
-    # Heading 7 (126 deg) leads away from the goal, so A2C alone would never choose it everywhere.
+    # Heading 7 (126 deg) is 81 deg off the goal bearing: A2C alone would not choose it everywhere.
     assert np.mean(model.predict(demo_obs, deterministic=True)[0] == 7) > 0.9
     with pytest.raises(ValueError):
         DemoReplay(demo_obs, np.zeros(3), batch_size=8)

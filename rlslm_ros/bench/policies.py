@@ -126,7 +126,11 @@ def _generalist(path: Optional[str]) -> Any:
 
 def _rlslm(scenario: Scenario, sigma: float, variant: str, task: TaskParams, options: MethodOptions) -> Episode:
     policy = _generalist(options.generalist_model)
-    env = SocialNavEnv(scenario, sigma=sigma, slm_params=SLMParams.variant(variant), task=task, obs_mode="generalist")
+    params = SLMParams.variant(variant)
+    if policy.observation.params != params:
+        # A model must see the field it was trained on; a wrong --generalist-models mapping is an error.
+        raise ValueError(f"generalist model {policy.source!r} was trained under another SLM variant than {variant!r}")
+    env = SocialNavEnv(scenario, sigma=sigma, slm_params=params, task=task, obs_mode="generalist")
     path, reason = drive(env, policy)
     return Episode(path, reason, info={"model": policy.source})
 

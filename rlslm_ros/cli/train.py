@@ -62,7 +62,7 @@ def main_generalist(args: argparse.Namespace, argv: Sequence[str] | None) -> int
     config = GeneralistConfig().with_overrides(overrides)
     words = list(argv) if argv is not None else sys.argv[1:]
     command = "rlslm-train " + " ".join(shlex.quote(w) for w in words)
-    if args.install and config.slm_variant != "full":
+    if args.install and config.slm_params() != SLMParams():
         raise ValueError("--install replaces the bundled full-SLM model; an ablation variant is kept in --out")
     best = train_generalist(config, args.out, command=command)
     if args.install:

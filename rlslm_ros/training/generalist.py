@@ -156,9 +156,10 @@ class GeneralistConfig:
             changes[key] = value
         return dataclasses.replace(self, **changes)
 
-
     def __post_init__(self) -> None:
         SLMParams.variant(self.slm_variant)  # a bad name fails here, before any work
+        if not 0.0 <= self.hrsc_like_share <= 1.0:
+            raise ValueError(f"setting 'hrsc_like_share' must lie in [0, 1], got {self.hrsc_like_share!r}")
 
     def slm_params(self) -> SLMParams:
         """The SLM constants of ``slm_variant``."""
