@@ -245,7 +245,9 @@ def test_teacher_a2c_follows_its_teacher_and_saves_as_plain_a2c(tmp_path):
         obs = model.rollout_buffer.observations.reshape(-1, model.observation_space.shape[0])
         actions, _ = model.predict(obs, deterministic=True)
         agreement[coef] = float(np.mean(actions == OptimumTeacher(scene, 0.8, 0.5).labels(obs[:, :2])))
-    assert type(model).__name__ == "TeacherA2C"
+    from rlslm_ros.training.teacher_a2c import TeacherA2C
+
+    assert type(model) is TeacherA2C
     # After 50 updates plain A2C agrees with the optimum's 20-way choice on about 5% of its own
     # states (chance); with the teacher step on well over half of them (0.59 when written).
     assert agreement[1.0] > max(0.45, agreement[0.0] + 0.2), agreement

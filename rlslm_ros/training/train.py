@@ -167,19 +167,23 @@ def build_model(config: TrainConfig, vec_env: Any, tensorboard_log: str | None =
 CANDIDATE_SEED_STRIDE = 1000
 
 
+def _make_teacher(config: TrainConfig, scenario: Any, task: TaskParams) -> Any:
+    """The optimum teacher of ``config`` (None without one); seed-independent, so built once per fit."""
+    if config.teacher_coef == 0:
+        return None
+    if not isinstance(scenario, Scenario):
+        raise ValueError("teacher_coef > 0 needs a single training scenario")
+    from rlslm_ros.training.teacher import OptimumTeacher
+
+    return OptimumTeacher(scenario, config.gamma, config.sigma, task, SLMParams.variant(config.slm_variant))
+
+
 def _fit_one(config: TrainConfig, scenario: Any, task: TaskParams, callback: Any, progress_bar: bool,
-             tensorboard_log: str | None) -> tuple[Any, float]:
+             tensorboard_log: str | None, teacher: Any = None) -> tuple[Any, float]:
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     set_random_seed(config.seed)
-    teacher = None
-    if config.teacher_coef > 0:
-        if not isinstance(scenario, Scenario):
-            raise ValueError("teacher_coef > 0 needs a single training scenario")
-        from rlslm_ros.training.teacher import OptimumTeacher
-
-        teacher = OptimumTeacher(scenario, config.gamma, config.sigma, task, SLMParams.variant(config.slm_variant))
     vec_env = DummyVecEnv([lambda: _training_env(config, scenario, task) for _ in range(config.n_envs)])
     vec_env.seed(config.seed)
     model = build_model(config, vec_env, tensorboard_log, teacher)
@@ -212,15 +216,17 @@ def fit(
     :param tensorboard_log: TensorBoard folder, or None
     """
     if config.n_candidates == 1:
-        return _fit_one(config, scenario, task, callback, progress_bar, tensorboard_log)
+        return _fit_one(config, scenario, task, callback, progress_bar, tensorboard_log,
+                        _make_teacher(config, scenario, task))
     if not isinstance(scenario, Scenario):
         raise ValueError("n_candidates > 1 needs a single scenario to select on")
     best, best_return, total_s, returns = None, -math.inf, 0.0, []
+    teacher = _make_teacher(config, scenario, task)
     for i in range(config.n_candidates):
         candidate = dataclasses.replace(config, seed=config.seed + CANDIDATE_SEED_STRIDE * i, n_candidates=1)
         if callback is not None and hasattr(callback, "candidate"):
             callback.candidate = i
-        model, seconds = _fit_one(candidate, scenario, task, callback, progress_bar, tensorboard_log)
+        model, seconds = _fit_one(candidate, scenario, task, callback, progress_bar, tensorboard_log, teacher)
         total_s += seconds
         env = make_env(config, scenario, task)
         result = rollout(env, make_policy("model", env, model=model, deterministic=True), seed=config.seed)
