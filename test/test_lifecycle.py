@@ -16,6 +16,9 @@ from ros_testing import PYTHON, ROOT, node_cmd, ros_env
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 SERVICE_TIMEOUT_S = 30.0
+WARMUP_TRIES = 10
+WARMUP_TIMEOUT_S = 2.0
+WARMUP_SETTLE_S = 0.5
 # How long a node must stay silent to count as publishing nothing (s); its inputs come at 20 Hz.
 QUIET_S = 2.0
 OUTPUT_TIMEOUT_S = 20.0
@@ -37,6 +40,15 @@ class Manager:
         self.get = listener.node.create_client(GetState, f"/{node_name}/get_state")
         assert self.change.wait_for_service(timeout_sec=SERVICE_TIMEOUT_S), f"{node_name} has no change_state service"
         assert self.get.wait_for_service(timeout_sec=SERVICE_TIMEOUT_S)
+        # wait_for_service sees the request path only; until discovery has matched the reply path
+        # too, a response can be lost (seen once in CI as a 30 s time-out on the first
+        # change_state). An idempotent get_state, retried, shows that replies arrive.
+        for _ in range(WARMUP_TRIES):
+            if self.listener.wait_for(self.get.call_async(GetState.Request()).done, WARMUP_TIMEOUT_S):
+                break
+        else:
+            raise AssertionError(f"{node_name} never answered get_state")
+        time.sleep(WARMUP_SETTLE_S)  # the change_state client's reply path is matched alongside
 
     def _call(self, client, request):
         future = client.call_async(request)
