@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from rlslm_ros.bench.report import policy_means
+from rlslm_ros.bench.suites import GENERATED_SUITES
 from rlslm_ros.core.generators import hrsc_suite, mld_suite, multi_suite, single_suite
 from rlslm_ros.core.metrics import evaluate_path
 from rlslm_ros.core.scenario import Scenario
@@ -35,29 +37,25 @@ def _point(args: tuple[Scenario, float]) -> tuple[float, float]:
     return m.discomfort, m.path_length_ratio
 
 
-GENERATED_SUITES = ("single", "multi", "hrsc", "mld")
 # Methods whose path depends on sigma (the baselines ignore it).
 SIGMA_DEPENDENT = ("rlslm", "oracle", "rlslm-per-scenario")
 
 
 def method_points(results_json: Path, tag_sigma: bool = False) -> dict[str, tuple[float, float]]:
-    """Mean (path-length ratio, discomfort) per method over the generated suites of a bench run.
+    """Mean (path-length ratio, discomfort) per method over the generated suites of a bench run,
+    on the scenes every method completed (:func:`rlslm_ros.bench.report.policy_means`, as the
+    report's Pareto table).
 
     :param tag_sigma: append the run's sigma to each sigma-dependent method's name
     """
     run = json.loads(results_json.read_text(encoding="utf-8"))
-    episodes = run["episodes"]
-    by_policy: dict[str, list[tuple[float, float]]] = {}
-    for ep in episodes:
-        if ep["experiment"] != "bench" or ep["suite"] not in GENERATED_SUITES or ep["status"] != "ok":
-            continue
-        m = ep["metrics"]
-        if m["success"]:
-            name = ep["label"]
-            if tag_sigma and name in SIGMA_DEPENDENT:
-                name = f"{name} (σ={run['sigma']:g})"
-            by_policy.setdefault(name, []).append((m["path_length_ratio"], m["discomfort"]))
-    return {k: tuple(np.mean(v, axis=0)) for k, v in by_policy.items()}
+    records = [ep for ep in run["episodes"] if ep["experiment"] == "bench"]
+    points = {}
+    for name, (discomfort, length_ratio) in policy_means(records, GENERATED_SUITES).items():
+        if tag_sigma and name in SIGMA_DEPENDENT:
+            name = f"{name} (σ={run['sigma']:g})"
+        points[name] = (length_ratio, discomfort)
+    return points
 
 
 def plot(rows: list[dict], methods: dict[str, tuple[float, float]], out: Path) -> None:
