@@ -15,7 +15,7 @@ from rlslm_ros.core.params import SLMParams, TaskParams
 from rlslm_ros.core.scenario import Scenario
 from rlslm_ros.core.slm import discomfort
 
-__all__ = ["optimal_q", "optimal_rollout", "OPTIMUM_RESOLUTION_M"]
+__all__ = ["optimal_q", "optimal_rollout", "nearest_cells", "OPTIMUM_RESOLUTION_M"]
 
 # Grid spacing (m) of the value-iteration reference; the step (0.45 m) spans 9 cells.
 OPTIMUM_RESOLUTION_M = 0.05
@@ -91,6 +91,20 @@ def optimal_q(
     return q_values(v)
 
 
+def nearest_cells(xy_m: np.ndarray, resolution_m: float, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """Grid indices (j, i) of the cells nearest to positions, clipped to a (ny, nx) grid.
+
+    :param xy_m: positions (m), shape (..., 2)
+    :param resolution_m: grid spacing h (m); cell (j, i) sits at (i*h, j*h)
+    :param shape: (ny, nx)
+    """
+    xy = np.asarray(xy_m, dtype=float)
+    ny, nx = shape
+    i = np.clip(np.rint(xy[..., 0] / resolution_m).astype(np.int64), 0, nx - 1)
+    j = np.clip(np.rint(xy[..., 1] / resolution_m).astype(np.int64), 0, ny - 1)
+    return j, i
+
+
 def optimal_rollout(
     scenario: Scenario,
     gamma: float,
@@ -107,8 +121,8 @@ def optimal_rollout(
     pos = np.asarray(scenario.start, dtype=float)
     path = [pos.copy()]
     for _ in range(task.max_steps):
-        j, i = int(round(pos[1] / h)), int(round(pos[0] / h))
-        k = int(np.argmax(q[:, min(max(j, 0), ny - 1), min(max(i, 0), nx - 1)]))
+        j, i = nearest_cells(pos, h, (ny, nx))
+        k = int(np.argmax(q[:, j, i]))
         yaw = task.heading_yaw_rad(k)
         pos = pos + l_m * np.array([math.cos(yaw), math.sin(yaw)])
         path.append(pos.copy())

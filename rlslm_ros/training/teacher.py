@@ -24,7 +24,7 @@ import numpy as np
 
 from rlslm_ros.core.params import SLMParams, TaskParams
 from rlslm_ros.core.scenario import Scenario
-from rlslm_ros.training.optimum import OPTIMUM_RESOLUTION_M, optimal_q
+from rlslm_ros.training.optimum import OPTIMUM_RESOLUTION_M, nearest_cells, optimal_q
 
 __all__ = ["OptimumTeacher", "DemoReplay", "teacher_a2c_class"]
 
@@ -60,10 +60,7 @@ class OptimumTeacher:
         :return: heading indices, shape (n,)
         """
         xy = np.asarray(agent_xy_m, dtype=float).reshape(-1, 2)
-        ny, nx = self.best_heading.shape
-        i = np.clip(np.rint(xy[:, 0] / self.resolution_m).astype(np.int64), 0, nx - 1)
-        j = np.clip(np.rint(xy[:, 1] / self.resolution_m).astype(np.int64), 0, ny - 1)
-        return self.best_heading[j, i]
+        return self.best_heading[nearest_cells(xy, self.resolution_m, self.best_heading.shape)]
 
     def imitation_batch(self, rollout_obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The rollout's own observations (paper mode) with the optimum's action at each."""
