@@ -23,10 +23,10 @@ observation size; and a model whose observation shape or action count is not the
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import zipfile
-import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any

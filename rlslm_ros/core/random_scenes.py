@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rlslm_ros.core.generators import HRSC_ANGLE_MARGIN_RAD, HRSC_MIN_ANGLE_RAD
 from rlslm_ros.core.params import TaskParams
 from rlslm_ros.core.scenario import Person, Room, Scenario, ScenarioError
 
@@ -63,16 +64,14 @@ class SceneConfig:
     circle_radius_m: tuple[float, float] = (0.6, 1.0)
     group_weights: tuple[float, float, float] = (0.5, 0.3, 0.2)
     hrsc_like_share: float = 0.0
-    hrsc_min_angle_rad: float = math.radians(30.0)
+    hrsc_min_angle_rad: float = HRSC_MIN_ANGLE_RAD
     room: Room = Room()
 
 
 # Stream key of the HRSC-like draw, so that it never disturbs the main scene draws of a seed.
 _HRSC_LIKE_STREAM = 7
-# Where along the line an HRSC-like person stands (fraction of the line), and the margin above
-# the minimum facing angle that keeps rounding off the limit (rad).
+# Where along the line an HRSC-like person stands (fraction of the line).
 _HRSC_LIKE_ALONG = (0.3, 0.7)
-_HRSC_LIKE_ANGLE_MARGIN_RAD = math.radians(1.0)
 
 
 def _group(rng: np.random.Generator, kind: int, centre: np.ndarray, cfg: SceneConfig) -> list[Person]:
@@ -160,7 +159,7 @@ def _hrsc_like_scene(seed: int, rng: np.random.Generator, cfg: SceneConfig, task
     start, goal = _start_goal(rng, cfg, lo, hi)
     line = goal - start
     xy = start + rng.uniform(*_HRSC_LIKE_ALONG) * line
-    low = cfg.hrsc_min_angle_rad + _HRSC_LIKE_ANGLE_MARGIN_RAD
+    low = cfg.hrsc_min_angle_rad + HRSC_ANGLE_MARGIN_RAD
     yaw = math.atan2(line[1], line[0]) + rng.choice((-1.0, 1.0)) * rng.uniform(low, math.pi - low)
     scenario = Scenario(
         name=f"random_{seed}",

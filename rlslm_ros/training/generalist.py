@@ -17,8 +17,9 @@
 4. **A2C fine-tuning.** SB3's A2C, with its RMSprop optimiser, trains on ``n_envs`` SubprocVecEnv
    copies of the generalist environment (random scenes, sigma drawn per episode). After every
    A2C update, one cross-entropy step on a minibatch of the oracle's pairs (weight
-   ``a2c_imitation_coef``) keeps it from forgetting the warm start. It is evaluated on held-out validation scenes every ``eval_every`` steps. The best checkpoint of
-   the whole run, the warm start included, is kept.
+   ``a2c_imitation_coef``) keeps it from forgetting the warm start. It is evaluated on held-out
+   validation scenes every ``eval_every`` steps. The best checkpoint of the whole run, the warm
+   start included, is kept.
 
 The validation scenes come from ``VALIDATION_SEEDS``, and the benchmark's test scenes from
 ``EVAL_SEEDS``; training never draws from either.
@@ -375,7 +376,8 @@ def train_generalist(cfg: GeneralistConfig, out_dir: str | Path, command: str = 
             model.save(out / "model.zip")
 
     # 1. demonstrations
-    demo_jobs = [(TRAIN_SEEDS.start + i, float(rng.uniform(*cfg.sigma_range)), cfg.scene_config(), cfg.slm_params())
+    scene_cfg, slm_params = cfg.scene_config(), cfg.slm_params()
+    demo_jobs = [(TRAIN_SEEDS.start + i, float(rng.uniform(*cfg.sigma_range)), scene_cfg, slm_params)
                  for i in range(cfg.demo_scenes)]
     with tqdm(total=len(demo_jobs), desc="oracle demonstrations", unit="scene") as bar:
         pairs = _pool_map(_demo_job, demo_jobs, cfg.workers, bar)
@@ -400,14 +402,13 @@ def train_generalist(cfg: GeneralistConfig, out_dir: str | Path, command: str = 
             for _ in range(cfg.dagger_episodes):
                 seed, next_seed = next_seed, next_seed + 1
                 sigma = float(rng.uniform(*cfg.sigma_range))
-                scene = random_scene(seed, cfg.scene_config())
-                ep_env = SocialNavEnv(scene, sigma=sigma, obs_mode="generalist", slm_params=cfg.slm_params())
+                scene = random_scene(seed, scene_cfg)
+                ep_env = SocialNavEnv(scene, sigma=sigma, obs_mode="generalist", slm_params=slm_params)
                 obs, _ = ep_env.reset(seed=seed)
                 ep_obs, ep_rewards = [], []
                 for t in range(cfg.dagger_max_steps):
                     if t % cfg.dagger_label_every == 0:
-                        label_jobs.append((seed, sigma, tuple(ep_env.agent_xy), cfg.scene_config(),
-                                           cfg.slm_params()))
+                        label_jobs.append((seed, sigma, tuple(ep_env.agent_xy), scene_cfg, slm_params))
                         label_obs.append(obs)
                     ep_obs.append(obs)
                     action = shielded.act(obs, deterministic=bool(rng.random() < 0.7), rng=rng)
