@@ -4,14 +4,15 @@ Runs the model deterministically (shield on) on:
 - held-out random scenes (``EVAL_SEEDS``, which training and checkpoint selection never use);
 - the generated single-human, multi-human and 42-scenario HRSC suites;
 - count generalisation: held-out scenes with 10 to 12 persons (training had at most 8);
-at sigma = 0.5, 1 and 2, and reports success, the share of episodes that never come within
+at sigma = 0.5, 1 and 2 (``--sigmas``; add 8,16,24 for the comfortable end of the model's
+range), and reports success, the share of episodes that never come within
 0.45 m of a person, cost and discomfort as ratios of the oracle's (the ratio of the means over
 successful episodes), and passes in front on HRSC. It also times one policy step (observation
 plus actor plus shield) on one core, against the oracle's planning time for a whole scene in the
 same run.
 
     .venv/bin/python benchmarks/bench_policy.py [--model models/rlslm_generalist.zip]
-        [--scenes 500] [--out runs/bench_policy.json] [--update-manifest]
+        [--scenes 500] [--sigmas 0.5,1,2] [--out runs/bench_policy.json] [--update-manifest]
 """
 
 from __future__ import annotations
@@ -62,10 +63,13 @@ def main() -> None:
     parser.add_argument("--model", type=Path, default=None)
     parser.add_argument("--scenes", type=int, default=500, help="held-out random scenes (default 500)")
     parser.add_argument("--crowd-scenes", type=int, default=100, help="held-out scenes with 10-12 persons")
+    parser.add_argument("--sigmas", default=",".join(f"{s:g}" for s in SIGMAS),
+                        help="comma-separated sigmas (default 0.5,1,2; the crowd suite runs at 1)")
     parser.add_argument("--workers", type=int, default=2, help="processes for oracle planning")
     parser.add_argument("--out", type=Path, default=Path("runs/bench_policy.json"))
     parser.add_argument("--update-manifest", action="store_true", help="write the figures into the model's manifest")
     args = parser.parse_args()
+    bench_sigmas = tuple(float(v) for v in args.sigmas.split(",") if v.strip())
     model_path = args.model or resource_path(DEFAULT_MODEL)
     policy = GeneralistPolicy.load(model_path)
     suites = {
@@ -79,12 +83,12 @@ def main() -> None:
     results: dict[str, dict] = {}
     started = time.time()
     for name, scenes in suites.items():
-        sigmas = SIGMAS if name != "crowd_10_12" else (1.0,)
+        sigmas = bench_sigmas if name != "crowd_10_12" else (1.0,)
         oracle = oracle_plans(scenes, sigmas, workers=args.workers)
         scores = score_policy(policy, scenes, sigmas, oracle)
         results[name] = {f"{s:g}": sc.summary() for s, sc in scores.items()}
         for s, summ in results[name].items():
-            print(f"{name:>12} sigma {s:>3}: n={summ['episodes']:>3} success {summ['success_rate']:6.1%}  "
+            print(f"{name:>12} sigma {s:>4}: n={summ['episodes']:>3} success {summ['success_rate']:6.1%}  "
                   f"clear of 0.45 m {summ['no_intimate_rate']:6.1%}  cost x{summ['cost_ratio']:.3f}  "
                   f"discomfort x{summ['discomfort_ratio']:.3f}  pass in front {summ['pass_in_front']}", flush=True)
     if hasattr(os, "sched_setaffinity"):
@@ -104,7 +108,9 @@ def main() -> None:
     if args.update_manifest:
         mpath = manifest_path(model_path)
         manifest = json.loads(mpath.read_text(encoding="utf-8"))
-        manifest["benchmark"] = {"command": "python benchmarks/bench_policy.py --update-manifest", **report}
+        command = "python benchmarks/bench_policy.py --update-manifest" + (
+            f" --sigmas {args.sigmas}" if bench_sigmas != SIGMAS else "")
+        manifest["benchmark"] = {"command": command, **report}
         mpath.write_text(json.dumps(manifest, indent=1), encoding="utf-8")
         print(f"updated {mpath}")
 

@@ -2,7 +2,7 @@
 policy_node:
   ros__parameters:
     model_path: models/rlslm_generalist.zip   # bundled model; '' = greedy SLM policy
-    sigma: 0.5                 # weight of the social discomfort term
+    sigma: 0.5                 # weight of the social discomfort term (0..24; the paper uses 0.5)
     goal_tolerance_m: 0.1
     step_tolerance_m: 0.05
     input_timeout_s: 1.0       # persons / robot_pose older than this stop all output

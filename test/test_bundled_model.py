@@ -68,3 +68,18 @@ def test_sigma_trades_comfort_for_length(policy):
     results = {s: evaluate_path(run_policy(policy, scene, s)[0], scene, sigma=s) for s in (0.0, 2.0)}
     assert results[2.0].discomfort < results[0.0].discomfort
     assert results[2.0].path_length_m >= results[0.0].path_length_m
+
+
+def test_larger_sigma_trades_length_for_comfort(policy):
+    # The model covers sigma up to 24: on the default scene the detour widens, discomfort falls
+    # and the path lengthens as sigma grows (measured: MLD 1.1 m at 0.5, 2.5 m at 16).
+    scene = load_scenario(default_scenario_path())
+    runs = {}
+    for sigma in (0.5, 16.0):
+        path, reason = run_policy(policy, scene, sigma)
+        assert reason == "goal"
+        runs[sigma] = evaluate_path(path, scene, sigma=sigma)
+    low, high = runs[0.5], runs[16.0]
+    assert high.mld_m > low.mld_m + 0.5 and high.min_distance_m > low.min_distance_m
+    assert high.discomfort < 0.8 * low.discomfort and high.path_length_ratio > low.path_length_ratio
+    assert policy.max_sigma == 24.0

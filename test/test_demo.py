@@ -36,5 +36,5 @@ def test_main_job_refuses_bad_arguments(tmp_path, capsys):
         demo_main(["--sigma", "x"])
     from rlslm_ros.cli.common import run_cli
 
-    assert run_cli(demo_main, ["--sigma", "5", "--out", str(tmp_path / "r")]) == 1
-    assert "--sigma must lie in [0, 2]" in capsys.readouterr().err
+    assert run_cli(demo_main, ["--sigma", "25", "--out", str(tmp_path / "r")]) == 1
+    assert "--sigma must lie in [0, 24]" in capsys.readouterr().err

@@ -61,7 +61,7 @@ def test_sigma_is_drawn_per_episode_and_observed():
     for seed in range(20):
         obs, info = env.reset(seed=seed)
         seen.append(env.sigma)
-        assert obs[-2] == pytest.approx(env.sigma / 2.0, abs=1e-6)
+        assert obs[-2] == pytest.approx(math.log(1.0 + env.sigma) / math.log(25.0), abs=1e-6)
     assert 0.0 <= min(seen) < 0.5 and 1.5 < max(seen) <= 2.0
     env.reset(seed=0, options={"sigma": 0.7})
     assert env.sigma == 0.7
@@ -69,5 +69,5 @@ def test_sigma_is_drawn_per_episode_and_observed():
     assert info["sigma"] == 0.7
     with pytest.raises(ValueError, match="sigma_range"):
         SocialNavEnv(random_scene(4), sigma_range=(1.0, 0.5))
-    with pytest.raises(ValueError, match="up to 2.0"):
-        SocialNavEnv(random_scene(4), obs_mode="generalist", sigma_range=(0.0, 5.0))
+    with pytest.raises(ValueError, match="up to 24.0"):
+        SocialNavEnv(random_scene(4), obs_mode="generalist", sigma_range=(0.0, 30.0))

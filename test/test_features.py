@@ -44,7 +44,7 @@ def test_layout_and_hand_values():
     mask = OBS.safe_mask(close)
     assert not mask[0] and mask[N // 2]  # 0.25 m short of the person is inside the zone
     assert scalars[0] == np.float32(4.5 / math.hypot(15, 15))
-    assert scalars[1] == np.float32(0.5) and scalars[2] == 0.0
+    assert scalars[1] == np.float32(math.log(2.0) / math.log(25.0)) and scalars[2] == 0.0  # sigma 1, log1p over 24
     assert OBS.space().contains(obs)
 
 

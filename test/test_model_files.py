@@ -98,6 +98,7 @@ def files(tmp_path_factory) -> dict[str, Path]:
     for name, manifest in (
         ("manifest_format", {"format": "someone-else/3", "obs_size": OBS_SIZE}),
         ("manifest_obs_size", {"format": GENERALIST_FORMAT, "obs_size": 150}),
+        ("manifest_sigma", {"format": GENERALIST_FORMAT, "obs_size": OBS_SIZE, "sigma_encoding": {"kind": "cubic"}}),
         ("manifest_broken", None),
     ):
         f[name] = shutil.copy(shaped, d / f"{name}.zip")
@@ -126,7 +127,9 @@ REASONS = {
     "bad_pth": "is corrupt: member 'policy.pth' is not a PyTorch file",
     "bad_data": "its 'data' member is not Stable-Baselines3 JSON (JSONDecodeError",
     "bad_crc": "is corrupt:",
-    "manifest_format": "manifest format 'someone-else/3' is not 'rlslm-generalist/1'",
+    "manifest_format": "manifest format 'someone-else/3' is not 'rlslm-generalist/2' (nor the older "
+                       "'rlslm-generalist/1')",
+    "manifest_sigma": "its manifest's sigma_encoding {'kind': 'cubic'} is not",
     "manifest_obs_size": "its manifest says obs_size 150, but this version's generalist observation has 203 values",
     "manifest_broken": "manifest_broken.json' is unreadable: JSONDecodeError",
 }

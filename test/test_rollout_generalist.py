@@ -12,7 +12,7 @@ from rlslm_ros.core.scenario import load_scenario
 
 def test_default_rollout_uses_the_bundled_generalist(tmp_path, capsys):
     scene = load_scenario(default_scenario_path())
-    for sigma in ("0", "2"):
+    for sigma in ("0", "2", "24"):
         out = tmp_path / f"traj{sigma}.json"
         assert main(["--sigma", sigma, "--out", str(out)]) == 0
         body = json.loads(out.read_text())
@@ -21,10 +21,10 @@ def test_default_rollout_uses_the_bundled_generalist(tmp_path, capsys):
         assert np.allclose(path[0], scene.start) and np.linalg.norm(path[-1] - scene.goal) < 0.45
         assert np.allclose(body["smoothed"][0], scene.start) and len(body["smoothed"]) == len(path)
         assert body["steps"] == len(path) - 1
-    assert "rlslm (sigma 2)" in capsys.readouterr().out
+    assert "rlslm (sigma 24)" in capsys.readouterr().out
 
 
 def test_sigma_outside_the_trained_range_is_refused(tmp_path, capsys):
-    assert run_cli(main, ["--sigma", "3", "--out", str(tmp_path / "t.json")]) == 1
-    assert "--sigma must lie in [0, 2.0]" in capsys.readouterr().err
+    assert run_cli(main, ["--sigma", "30", "--out", str(tmp_path / "t.json")]) == 1
+    assert "--sigma must lie in [0, 24.0]" in capsys.readouterr().err
     assert not (tmp_path / "t.json").exists()

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Sequence
 
 from rlslm_ros.cli.common import add_scenario_args, run_cli
+from rlslm_ros.core.features import SIGMA_MAX
 from rlslm_ros.core.resources import default_scenario_path
 from rlslm_ros.suite.demo import DemoConfig, run_demo
 
@@ -27,7 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_scenario_args(parser)
     parser.add_argument("--out", type=Path, default=None, help="run folder (default: runs/demo-<time>)")
     parser.add_argument("--timeout-s", type=float, default=120.0, help="give up after this long (default 120 s)")
-    parser.add_argument("--sigma", type=float, default=0.5, help="weight of social comfort, 0..2 (default 0.5)")
+    parser.add_argument("--sigma", type=float, default=0.5, help=f"weight of social comfort, 0..{SIGMA_MAX:g} (default 0.5)")
     parser.add_argument("--model", default=None, help="policy model zip (default: the bundled generalist; '' greedy)")
     parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: random 1..100)")
     return parser
@@ -35,8 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if not 0 <= args.sigma <= 2:
-        raise ValueError(f"--sigma must lie in [0, 2], got {args.sigma}")
+    if not 0 <= args.sigma <= SIGMA_MAX:
+        raise ValueError(f"--sigma must lie in [0, {SIGMA_MAX:g}], got {args.sigma}")
     if not args.timeout_s > 0:
         raise ValueError(f"--timeout-s must be > 0, got {args.timeout_s}")
     out = args.out or Path("runs") / time.strftime("demo-%Y%m%d-%H%M%S")

@@ -21,7 +21,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from rlslm_ros.core.features import SIGMA_MAX, GeneralistObservation
+from rlslm_ros.core.features import SIGMA_MAX, GeneralistObservation, SigmaDistribution
 from rlslm_ros.core.params import SLMParams, TaskParams
 from rlslm_ros.core.scenario import Scenario
 from rlslm_ros.core.slm import COINCIDENT_DISTANCE_M, discomfort
@@ -213,7 +213,7 @@ class SocialNavEnv(gymnasium.Env):
     room and accepts any number of persons (scenarios may differ in count). In this mode,
     and only in it, action j means the j-th heading counted counter-clockwise from the
     lattice heading nearest the goal direction; ``info["heading_index"]`` gives the absolute
-    index taken. With ``sigma_range`` set, each reset draws sigma uniformly from it, so one
+    index taken. With ``sigma_range`` set, each reset draws sigma from it, so one
     policy learns the whole comfort-efficiency trade-off with sigma as an input.
     Other modes can be added with :func:`register_obs_mode`.
 
@@ -243,8 +243,9 @@ class SocialNavEnv(gymnasium.Env):
     :param task: task constants (step length, headings, alpha, C, step limit)
     :param obs_mode: a key of :data:`OBS_MODES` (default ``"paper"``)
     :param render_mode: ``None`` or ``"rgb_array"`` (a matplotlib frame, never a window)
-    :param sigma_range: ``(low, high)``: draw sigma uniformly at each reset (None: keep
-        ``sigma``); ``options={"sigma": s}`` at reset forces one value
+    :param sigma_range: ``(low, high)``: draw sigma uniformly at each reset; or a
+        :class:`~rlslm_ros.core.features.SigmaDistribution` to draw from (None: keep ``sigma``);
+        ``options={"sigma": s}`` at reset forces one value
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -257,7 +258,7 @@ class SocialNavEnv(gymnasium.Env):
         task: TaskParams = TaskParams(),
         obs_mode: str = "paper",
         render_mode: str | None = None,
-        sigma_range: tuple[float, float] | None = None,
+        sigma_range: tuple[float, float] | SigmaDistribution | None = None,
     ) -> None:
         super().__init__()
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -269,12 +270,18 @@ class SocialNavEnv(gymnasium.Env):
         self.sigma = float(task.sigma if sigma is None else sigma)
         if not math.isfinite(self.sigma) or self.sigma < 0:
             raise ValueError(f"sigma must be a finite number >= 0, got {sigma!r}")
+        self.sigma_distribution: SigmaDistribution | None = None
         if sigma_range is not None:
-            lo, hi = (float(v) for v in sigma_range)
-            if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi):
-                raise ValueError(f"sigma_range must be (low, high) with 0 <= low <= high, got {sigma_range!r}")
+            if isinstance(sigma_range, SigmaDistribution):
+                lo, hi = sigma_range.low, sigma_range.high
+            else:
+                lo, hi = (float(v) for v in sigma_range)
+                if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi):
+                    raise ValueError(f"sigma_range must be (low, high) with 0 <= low <= high, got {sigma_range!r}")
             if obs_mode == "generalist" and hi > SIGMA_MAX:
                 raise ValueError(f"the generalist observation encodes sigma up to {SIGMA_MAX}, got {sigma_range!r}")
+            self.sigma_distribution = (sigma_range if isinstance(sigma_range, SigmaDistribution)
+                                       else SigmaDistribution.uniform(lo, hi))
             sigma_range = (lo, hi)
         self.sigma_range = sigma_range
         self.obs_mode = obs_mode
@@ -335,8 +342,8 @@ class SocialNavEnv(gymnasium.Env):
             if not math.isfinite(float(forced_sigma)) or float(forced_sigma) < 0:
                 raise ValueError(f"sigma must be a finite number >= 0, got {forced_sigma!r}")
             self.sigma = float(forced_sigma)
-        elif self.sigma_range is not None:
-            self.sigma = float(self.np_random.uniform(*self.sigma_range))
+        elif self.sigma_distribution is not None:
+            self.sigma = self.sigma_distribution.sample(self.np_random)
         self._load(scenario)
         return self._mode.build(self), self._info(0.0, 0.0, 0.0, 0.0, None)
 

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from rlslm_ros.core.features import INTIMATE_M, GeneralistObservation
+from rlslm_ros.core.features import INTIMATE_M, LEGACY_SIGMA_ENCODING, GeneralistObservation, SigmaEncoding
 from rlslm_ros.core.params import SLMParams, TaskParams
 from rlslm_ros.core.scenario import Room
 
@@ -49,8 +49,10 @@ __all__ = [
 ]
 
 # Written into every generalist model's manifest; a model whose observation layout differs
-# is refused at load time rather than fed misaligned inputs.
-GENERALIST_FORMAT = "rlslm-generalist/1"
+# is refused at load time rather than fed misaligned inputs. Format 1 encoded sigma as
+# sigma / 2 over [0, 2]; format 2 records its sigma encoding in the manifest.
+GENERALIST_FORMAT = "rlslm-generalist/2"
+LEGACY_GENERALIST_FORMAT = "rlslm-generalist/1"
 SB3_ZIP_MEMBERS = ("data", "policy.pth")
 # Every zip archive starts with a local file header.
 ZIP_MAGIC = b"PK\x03\x04"
@@ -250,6 +252,20 @@ def _check_spaces(
         )
 
 
+def _manifest_sigma_encoding(path: Path, manifest: dict[str, Any]) -> SigmaEncoding:
+    """The sigma encoding a manifest records (format 1: the legacy sigma / 2; no manifest: the current)."""
+    if not manifest:
+        return SigmaEncoding()
+    if manifest.get("format") == LEGACY_GENERALIST_FORMAT:
+        return LEGACY_SIGMA_ENCODING
+    recorded = manifest.get("sigma_encoding")
+    try:
+        return SigmaEncoding(str(recorded["kind"]), float(recorded["max_sigma"]))
+    except (TypeError, KeyError, ValueError) as exc:
+        raise ModelFileError(f"model file {str(path)!r}: its manifest's sigma_encoding {recorded!r} is not "
+                             "{'kind': 'log1p' or 'linear', 'max_sigma': number}") from exc
+
+
 class GeneralistPolicy:
     """A trained generalist actor with the intimate-zone shield.
 
@@ -258,6 +274,9 @@ class GeneralistPolicy:
     :param shield: whether to mask steps into the intimate zone
     :param room: the room whose walls the policy must respect (for :meth:`next_yaw`)
     :param intimate_m: the shield's radius (m)
+    :param sigma_encoding: the sigma encoding the model was trained with. Observations always
+        come in ``observation``'s encoding (the current one, as environments build them); for a
+        model trained with another, :meth:`act` re-encodes the sigma feature before the actor.
     """
 
     def __init__(
@@ -268,6 +287,7 @@ class GeneralistPolicy:
         room: Room = Room(),
         intimate_m: float = INTIMATE_M,
         source: str = "<model>",
+        sigma_encoding: SigmaEncoding | None = None,
     ) -> None:
         _check_spaces(source, tuple(model.observation_space.shape or ()), getattr(model.action_space, "n", None),
                       str(model.action_space), observation)
@@ -277,6 +297,23 @@ class GeneralistPolicy:
         self.room = room
         self.intimate_m = intimate_m
         self.source = source
+        self.sigma_encoding = sigma_encoding if sigma_encoding is not None else observation.sigma_encoding
+
+    @property
+    def max_sigma(self) -> float:
+        """The largest sigma the model was trained on; larger values act as this one."""
+        return self.sigma_encoding.max_sigma
+
+    def _model_input(self, obs: np.ndarray) -> np.ndarray:
+        """``obs`` with its sigma feature in the model's own encoding."""
+        ours = self.observation.sigma_encoding
+        if self.sigma_encoding == ours:
+            return obs
+        out = np.array(obs, dtype=np.float32, copy=True)
+        i = self.observation.sigma_index
+        sigma = ours.decode(out[..., i])
+        out[..., i] = np.vectorize(self.sigma_encoding.encode, otypes=[np.float64])(sigma)
+        return out
 
     @classmethod
     def load(cls, path: str | Path, shield: bool = True, room: Room = Room(), device: str = "cpu") -> "GeneralistPolicy":
@@ -292,9 +329,10 @@ class GeneralistPolicy:
         observation = GeneralistObservation()
         info = check_model_zip(path)
         manifest = read_manifest(path)
-        if manifest and manifest.get("format") != GENERALIST_FORMAT:
+        if manifest and manifest.get("format") not in (GENERALIST_FORMAT, LEGACY_GENERALIST_FORMAT):
             raise ModelFileError(
-                f"model file {str(path)!r}: manifest format {manifest.get('format')!r} is not {GENERALIST_FORMAT!r}"
+                f"model file {str(path)!r}: manifest format {manifest.get('format')!r} is not {GENERALIST_FORMAT!r} "
+                f"(nor the older {LEGACY_GENERALIST_FORMAT!r})"
             )
         if manifest and manifest.get("obs_size") != observation.size:
             raise ModelFileError(
@@ -303,6 +341,7 @@ class GeneralistPolicy:
             )
         if info.obs_shape is not None:
             _check_spaces(str(path), info.obs_shape, info.n_actions, info.action_space, observation)
+        sigma_encoding = _manifest_sigma_encoding(path, manifest)
         # An ablation model probes the field of the SLM variant it was trained under.
         variant = (manifest or {}).get("slm_variant", "full")
         try:
@@ -311,7 +350,8 @@ class GeneralistPolicy:
             raise ModelFileError(f"model file {str(path)!r}: its manifest names SLM variant {variant!r}: {exc}") from exc
         from rlslm_ros.core.rollout import load_sb3_model
 
-        return cls(load_sb3_model(path, device), observation, shield=shield, room=room, source=str(path))
+        return cls(load_sb3_model(path, device), observation, shield=shield, room=room, source=str(path),
+                   sigma_encoding=sigma_encoding)
 
     @property
     def task(self) -> TaskParams:
@@ -338,7 +378,7 @@ class GeneralistPolicy:
         :return: int array of shape () or (batch,)
         """
         obs = np.asarray(obs, dtype=np.float32)
-        probs = np.atleast_2d(self.action_probs(obs))
+        probs = np.atleast_2d(self.action_probs(self._model_input(obs)))
         if self.shield:
             safe = np.atleast_2d(self.observation.safe_mask(obs, self.intimate_m))
             clearance = np.atleast_2d(np.asarray(obs)[..., self.observation.clearance_slice()])
@@ -369,7 +409,7 @@ class GeneralistPolicy:
         :param robot_yaw: robot yaw (rad); the generalist does not use it
         :param goal_xy: goal position (m), shape (2,)
         :param persons: shape (k, 3): x (m), y (m), yaw (rad)
-        :param sigma: weight of social comfort, in [0, 2]
+        :param sigma: weight of social comfort, in [0, :attr:`max_sigma`]
         """
         robot = np.asarray(robot_xy, dtype=np.float64).reshape(2)
         goal = np.asarray(goal_xy, dtype=np.float64).reshape(2)

@@ -171,6 +171,9 @@ def _generalist_policy(env: SocialNavEnv, model: str | Path | None = None, deter
         raise ValueError("policy 'rlslm' needs an environment with obs_mode='generalist'")
     loaded = GeneralistPolicy.load(model if model is not None else resource_path(DEFAULT_MODEL),
                                    room=env.scenario.room)
+    top = env.sigma_range[1] if env.sigma_range is not None else env.sigma
+    if top > loaded.max_sigma:
+        raise ValueError(f"sigma {top:g} is above the {loaded.max_sigma:g} that model {loaded.source!r} was trained on")
 
     def act(obs: np.ndarray, _env: SocialNavEnv) -> int:
         return int(loaded.act(obs, deterministic=deterministic))
@@ -180,9 +183,9 @@ def _generalist_policy(env: SocialNavEnv, model: str | Path | None = None, deter
 
 def is_generalist_model(path: str | Path | None) -> bool:
     """True for the bundled model (``None``) or a zip whose manifest says it is a generalist."""
-    from rlslm_ros.core.generalist_policy import GENERALIST_FORMAT, read_manifest
+    from rlslm_ros.core.generalist_policy import GENERALIST_FORMAT, LEGACY_GENERALIST_FORMAT, read_manifest
 
-    return path is None or read_manifest(path).get("format") == GENERALIST_FORMAT
+    return path is None or read_manifest(path).get("format") in (GENERALIST_FORMAT, LEGACY_GENERALIST_FORMAT)
 
 
 POLICIES: dict[str, PolicyFactory] = {"model": _model_policy, "rlslm": _generalist_policy}

@@ -56,7 +56,7 @@ TASK = TaskParams()
 
 PARAMS = (
     ParamSpec("model_path", DEFAULT_MODEL, "A2C model zip; '' for the greedy SLM policy", read_only=True),
-    ParamSpec("sigma", TASK.sigma, "weight of social comfort against path length (the generalist is trained on [0, 2])",
+    ParamSpec("sigma", TASK.sigma, "weight of social comfort against path length (the bundled generalist is trained on [0, 24])",
               low=0.0, high=SIGMA_MAX),
     ParamSpec("goal_tolerance_m", 0.1, "the goal is reached within this distance (m)", low=0.001, high=10.0),
     ParamSpec("step_tolerance_m", 0.05, "a step goal is reached within this distance (m)", low=0.001, high=TASK.step_length_m),
@@ -100,6 +100,7 @@ class PolicyLogic(NodeIO):
             goal_tolerance_m=self.params["goal_tolerance_m"],
             person_change_m=self.params["person_change_m"],
         )
+        self._check_sigma()
         self.persons_time = -math.inf
         self.robot_time = -math.inf
         self.steps_published = 0
@@ -127,6 +128,13 @@ class PolicyLogic(NodeIO):
         self.timer = None
 
     # --- set-up ---------------------------------------------------------------------------
+
+    def _check_sigma(self) -> None:
+        """Warn when sigma exceeds what the loaded model was trained on (it acts as that maximum)."""
+        trained = getattr(self.model_policy, "max_sigma", math.inf)
+        if self.params["sigma"] > trained:
+            self.get_logger().warning(f"sigma {self.params['sigma']:g} is above the {trained:g} this model was "
+                                      f"trained on; it acts as sigma {trained:g}")
 
     def _load_model(self, model_path: str) -> StepPolicy | None:
         """The model's policy, or None for the greedy policy."""
@@ -172,6 +180,8 @@ class PolicyLogic(NodeIO):
         if self.tracker is None:
             return  # not configured yet: the values apply at configure
         names = {p.name for p in params}
+        if "sigma" in names:
+            self._check_sigma()
         if names & GREEDY_PARAMS:
             self.tracker.policy = self._policy()
         self.tracker.step_tolerance_m = self.params["step_tolerance_m"]

@@ -3,7 +3,8 @@
 ``rlslm-train --generalist`` runs four seeded stages (cleanrl style: one seed fixes them all):
 
 1. **Demonstrations.** The SLM-optimal oracle (:mod:`rlslm_ros.planners.oracle`) plans
-   ``demo_scenes`` random training scenes, each at a sigma drawn from ``sigma_range``. Each
+   ``demo_scenes`` random training scenes, each at a sigma drawn from ``sigma_range`` (a share
+   ``sigma_dense_share`` uniform on the paper's [0, 2], the rest log-uniform up to 24). Each
    step of each plan becomes an (observation, relative action) pair. A share
    (``hrsc_like_share``) of all training scenes holds one person on the line facing across it,
    where front and behind differ least in cost and imitation errs most.
@@ -46,7 +47,7 @@ import numpy as np
 
 from rlslm_ros import __version__
 from rlslm_ros.core.env import SocialNavEnv
-from rlslm_ros.core.features import SIGMA_MAX, GeneralistObservation
+from rlslm_ros.core.features import PAPER_SIGMA_MAX, SIGMA_MAX, GeneralistObservation, SigmaDistribution
 from rlslm_ros.core.generalist_policy import GENERALIST_FORMAT, GeneralistPolicy
 from rlslm_ros.core.params import SLMParams
 from rlslm_ros.core.random_scenes import TRAIN_SEEDS, VALIDATION_SEEDS, SceneConfig, SceneSampler, random_scene
@@ -84,7 +85,9 @@ class GeneralistConfig:
     :param n_steps: steps per environment per A2C update
     :param gamma: discount factor of the critic and A2C
     :param ent_coef: entropy bonus of A2C
-    :param sigma_range: sigma is drawn uniformly from this range per scene / episode
+    :param sigma_range: sigma is drawn from this range per scene / episode
+    :param sigma_dense_share: the share of draws uniform on [low, 2] (the paper's range); the
+        rest are log-uniform on [2, high], where paths lengthen for comfort (1: plain uniform)
     :param max_persons: most persons in a training scene
     :param slm_variant: the SLM the oracle plans under and the probes and reward use: ``full``,
         ``wo_hrsc``, ``wo_hisc`` or ``wo_cac`` (the paper's ablations)
@@ -98,9 +101,9 @@ class GeneralistConfig:
     """
 
     seed: int = 0
-    demo_scenes: int = 3000
+    demo_scenes: int = 4000
     dagger_rounds: int = 8
-    dagger_episodes: int = 600
+    dagger_episodes: int = 750
     dagger_label_every: int = 2
     dagger_max_steps: int = 120
     bc_epochs: int = 15
@@ -115,11 +118,12 @@ class GeneralistConfig:
     gamma: float = 0.8
     ent_coef: float = 0.0
     sigma_range: tuple[float, float] = (0.0, SIGMA_MAX)
+    sigma_dense_share: float = 0.6
     max_persons: int = 8
     slm_variant: str = "full"
     hrsc_like_share: float = 0.15
     eval_scenes: int = 60
-    eval_sigmas: tuple[float, ...] = (0.5, 1.0, 2.0)
+    eval_sigmas: tuple[float, ...] = (0.5, 1.0, 2.0, 8.0, 16.0)
     eval_every: int = 25_000
     workers: int = 2
     device: str = "auto"
@@ -161,6 +165,16 @@ class GeneralistConfig:
         SLMParams.variant(self.slm_variant)  # a bad name fails here, before any work
         if not 0.0 <= self.hrsc_like_share <= 1.0:
             raise ValueError(f"setting 'hrsc_like_share' must lie in [0, 1], got {self.hrsc_like_share!r}")
+        if len(self.sigma_range) != 2 or not 0.0 <= self.sigma_range[0] <= self.sigma_range[1] <= SIGMA_MAX:
+            raise ValueError(f"setting 'sigma_range' must be [low, high] with 0 <= low <= high <= {SIGMA_MAX:g} "
+                             f"(the generalist observation's range), got {list(self.sigma_range)!r}")
+        self.sigma_distribution()  # checks sigma_dense_share
+
+    def sigma_distribution(self) -> SigmaDistribution:
+        """The per-scene / per-episode sigma distribution."""
+        if self.sigma_dense_share >= 1.0:
+            return SigmaDistribution.uniform(*self.sigma_range)
+        return SigmaDistribution(self.sigma_range[0], self.sigma_range[1], PAPER_SIGMA_MAX, self.sigma_dense_share)
 
     def slm_params(self) -> SLMParams:
         """The SLM constants of ``slm_variant``."""
@@ -317,7 +331,7 @@ def _seed_everything(seed: int) -> Any:
 
 def _make_env(seed: int, cfg: GeneralistConfig) -> SocialNavEnv:
     env = SocialNavEnv(SceneSampler(cfg.scene_config()), obs_mode="generalist", slm_params=cfg.slm_params(),
-                       sigma_range=cfg.sigma_range)
+                       sigma_range=cfg.sigma_distribution())
     env.reset(seed=seed)
     return env
 
@@ -376,9 +390,8 @@ def train_generalist(cfg: GeneralistConfig, out_dir: str | Path, command: str = 
             model.save(out / "model.zip")
 
     # 1. demonstrations
-    scene_cfg, slm_params = cfg.scene_config(), cfg.slm_params()
-    demo_jobs = [(TRAIN_SEEDS.start + i, float(rng.uniform(*cfg.sigma_range)), scene_cfg, slm_params)
-                 for i in range(cfg.demo_scenes)]
+    scene_cfg, slm_params, sigmas = cfg.scene_config(), cfg.slm_params(), cfg.sigma_distribution()
+    demo_jobs = [(TRAIN_SEEDS.start + i, sigmas.sample(rng), scene_cfg, slm_params) for i in range(cfg.demo_scenes)]
     with tqdm(total=len(demo_jobs), desc="oracle demonstrations", unit="scene") as bar:
         pairs = _pool_map(_demo_job, demo_jobs, cfg.workers, bar)
     xs = np.concatenate([p[0] for p in pairs])
@@ -401,7 +414,7 @@ def train_generalist(cfg: GeneralistConfig, out_dir: str | Path, command: str = 
         with tqdm(total=cfg.dagger_episodes, desc=f"DAgger round {rnd + 1}/{cfg.dagger_rounds}", unit="ep") as bar:
             for _ in range(cfg.dagger_episodes):
                 seed, next_seed = next_seed, next_seed + 1
-                sigma = float(rng.uniform(*cfg.sigma_range))
+                sigma = sigmas.sample(rng)
                 scene = random_scene(seed, scene_cfg)
                 ep_env = SocialNavEnv(scene, sigma=sigma, obs_mode="generalist", slm_params=slm_params)
                 obs, _ = ep_env.reset(seed=seed)
@@ -470,6 +483,7 @@ def train_generalist(cfg: GeneralistConfig, out_dir: str | Path, command: str = 
         "format": GENERALIST_FORMAT,
         "obs_mode": "generalist",
         "obs_size": GeneralistObservation().size,
+        "sigma_encoding": GeneralistObservation().sigma_encoding.to_dict(),
         "slm_variant": cfg.slm_variant,
         "package_version": __version__,
         "command": command,
