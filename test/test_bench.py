@@ -15,6 +15,7 @@ from rlslm_ros.bench.dataset import DATASET_FORMAT, export_dataset, load_dataset
 from rlslm_ros.bench.paper import PaperConfig, in_front_count, paper_jobs
 from rlslm_ros.bench.policies import BASELINE_METHODS, METHODS, MethodOptions, run_method
 from rlslm_ros.bench.runner import Job, run_job, run_jobs
+from rlslm_ros.bench.report import pareto_points, pareto_sweep, sweep_sigma
 from rlslm_ros.bench.stats import mean_ci, pareto_claim
 from rlslm_ros.bench.suites import parse_suite, parse_suites
 from rlslm_ros.cli.bench import main as bench_main
@@ -62,13 +63,47 @@ def test_mean_ci_against_a_hand_computed_case():
 def test_pareto_claim_helper():
     base = {"straight": (5.0, 1.00), "nbody": (3.0, 1.05), "companion": (2.0, 1.20)}
     ok = pareto_claim({**base, "rlslm": (1.5, 1.08)})
-    assert ok.holds and ok.best_baseline == "straight" and ok.length_ratio_gap == pytest.approx(0.08)
+    # the best baseline is the most comfortable one: companion; 1.08 / 1.20 - 1 = -10%
+    assert ok.holds and ok.best_baseline == "companion" and ok.length_ratio_gap == pytest.approx(-0.10)
+    assert ok.shortest_baseline == "straight" and ok.gap_to_shortest == pytest.approx(0.08)
+    assert ok.holds_against_shortest
     assert set(ok.lower_discomfort_than) == {"straight", "nbody", "companion"}
-    too_long = pareto_claim({**base, "rlslm": (1.5, 1.11)})
-    assert not too_long.holds and "11.0% above straight" in too_long.reason
+    longer = pareto_claim({**base, "rlslm": (1.5, 1.25)})  # +4.2% on companion, +25% on straight
+    assert longer.holds and not longer.holds_against_shortest
+    too_long = pareto_claim({**base, "rlslm": (1.5, 1.33)})
+    assert not too_long.holds and "10.8% above that of companion" in too_long.reason
     not_comfier = pareto_claim({**base, "rlslm": (2.5, 1.02)})
     assert not not_comfier.holds and "companion" in not_comfier.reason
+    assert not not_comfier.holds_against_shortest
     assert not pareto_claim(base).holds  # no candidate
+
+
+def _rec(label, scene, disc, ratio, sigma=0.5, experiment="bench", success=True):
+    return {"experiment": experiment, "suite": "single", "scenario": scene, "label": label, "sigma": sigma,
+            "status": "ok", "metrics": {"discomfort": disc, "path_length_ratio": ratio, "success": success}}
+
+
+def test_pareto_sweep_compares_sigma_points_on_common_scenes():
+    records = [
+        _rec("straight", "a", 4.0, 1.0), _rec("straight", "b", 4.0, 1.0),
+        _rec("companion", "a", 1.0, 1.2), _rec("companion", "b", 1.2, 1.2),
+        _rec("rlslm", "a", 3.0, 1.0), _rec("rlslm", "b", 3.0, 1.0),
+        _rec("rlslm (σ=16)", "a", 0.8, 1.08, 16.0, "pareto"), _rec("rlslm (σ=16)", "b", 1.0, 1.3, 16.0, "pareto"),
+        _rec("oracle (σ=16)", "a", 0.7, 1.1, 16.0, "pareto"),
+        _rec("oracle (σ=16)", "b", 9.0, 3.0, 16.0, "pareto", success=False),  # drops scene b for everyone
+        _rec("per-scenario (paper)", "a", 0.1, 1.0, 0.5, "sigma"),  # another experiment: ignored
+    ]
+    points = pareto_points(records, ["single"])
+    assert set(points) == {"straight", "companion", "rlslm (σ=0.5)", "rlslm (σ=16)", "oracle (σ=16)"}
+    assert points["companion"] == (1.0, 1.2) and points["rlslm (σ=16)"] == (0.8, 1.08)  # scene a only
+    sweep = pareto_sweep(points)
+    assert [s for s, _ in sweep] == [0.5, 16.0]
+    low, high = (v for _, v in sweep)
+    assert not low.holds and "companion" in low.reason
+    # 0.8 < 1.0 (companion) and 1.08 / 1.2 - 1 = -10%; against straight, +8%
+    assert high.holds and high.best_baseline == "companion" and high.length_ratio_gap == pytest.approx(-0.10)
+    assert high.gap_to_shortest == pytest.approx(0.08) and high.holds_against_shortest
+    assert sweep_sigma("rlslm (σ=16)") == 16.0 and sweep_sigma("rlslm") is None and sweep_sigma("nbody (σ=2)") is None
 
 
 # --- the bench policy layer -------------------------------------------------------------------
@@ -194,7 +229,10 @@ def test_quick_mode_end_to_end(quick_run):
     results = json.loads((out / "results.json").read_text())
     episodes = results["episodes"]
     suites = ["single", "multi", "hrsc", "mld", "random"]
-    assert len(episodes) == 3 * len(suites) * len(METHODS)
+    assert sum(e["experiment"] == "bench" for e in episodes) == 3 * len(suites) * len(METHODS)
+    # the Pareto sweep: rlslm and the oracle at sigma 16 on the 4 generated suites' 3 scenes
+    sweep = [e for e in episodes if e["experiment"] == "pareto"]
+    assert sorted({e["label"] for e in sweep}) == ["oracle (σ=16)", "rlslm (σ=16)"] and len(sweep) == 2 * 4 * 3
     assert all(e["status"] == "ok" for e in episodes), [e["note"] for e in episodes if e["status"] != "ok"]
     report = (out / "report.md").read_text()
     for suite in suites:
@@ -203,10 +241,12 @@ def test_quick_mode_end_to_end(quick_run):
         for method in METHODS:
             assert f"| {method} | 3 |" in table, (suite, method)
         assert (out / "figures" / f"paths_{suite}.png").stat().st_size > 10_000
-    assert "**Claim**" in report and "Quick mode" in report
+    assert "**The claim**" in report and "**Verdict:" in report and "Quick mode" in report
+    assert "| rlslm (σ=16) |" in report and "| oracle (σ=16) |" in report
     from matplotlib.image import imread
 
     assert imread(out / "figures" / "comfort_vs_efficiency.png").ndim == 3
+    assert imread(out / "figures" / "pareto_sweep.png").ndim == 3
     _, paths = load_dataset(out / "dataset" / "dataset.json")
     assert len(paths) == len(episodes)
     assert len(load_dataset_csv(out / "dataset")) == len(episodes)

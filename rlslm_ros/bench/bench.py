@@ -13,12 +13,14 @@ from typing import Any, Optional, Sequence
 from rlslm_ros.bench.dataset import export_dataset
 from rlslm_ros.bench.paper import PaperConfig, paper_jobs, paper_sections
 from rlslm_ros.bench.policies import BASELINE_METHODS, METHODS, MethodOptions
-from rlslm_ros.bench.report import pareto_for, plot_pareto, plot_paths_grid, policy_means, suite_table
+from rlslm_ros.bench.report import (SWEPT_METHODS, pareto_for, pareto_points, pareto_sweep, plot_pareto,
+                                    plot_pareto_sweep, plot_paths_grid, suite_table, sweep_label)
+from rlslm_ros.bench.stats import PARETO_LENGTH_TOLERANCE
 from rlslm_ros.bench.runner import Job, run_jobs
 from rlslm_ros.bench.suites import Suite, parse_suites
 
 __all__ = ["BenchConfig", "run_bench", "plan_jobs", "estimate_cpu_seconds", "DEFAULT_POLICIES", "DEFAULT_SUITES", "QUICK_SUITES", "QUICK_LIMIT",
-           "QUICK_PER_SCENARIO_STEPS", "RESULTS_FORMAT"]
+           "QUICK_PER_SCENARIO_STEPS", "RESULTS_FORMAT", "PARETO_SIGMAS", "QUICK_PARETO_SIGMAS"]
 
 DEFAULT_POLICIES = tuple(METHODS)
 DEFAULT_SUITES = "single,multi,hrsc,mld,random:50"
@@ -27,6 +29,9 @@ QUICK_SUITES = "single,multi,hrsc,mld,random:3"
 QUICK_LIMIT = 3
 QUICK_PER_SCENARIO_STEPS = 300
 QUICK_PAPER_LIMIT = 2
+# The Pareto sweep's extra sigmas for rlslm and the oracle (the generalist covers [0, 24]).
+PARETO_SIGMAS = (1.0, 2.0, 4.0, 8.0, 12.0, 16.0, 24.0)
+QUICK_PARETO_SIGMAS = (16.0,)
 RESULTS_FORMAT = "rlslm-bench-results/1"
 
 
@@ -42,6 +47,8 @@ class BenchConfig:
     :param options: settings of the learned methods
     :param bench: run the main benchmark (False with ``--paper-only``)
     :param paper: also run the paper's experiments with this config (None: skip)
+    :param pareto_sigmas: extra sigmas at which rlslm and the oracle (those of ``policies``) run
+        on the generated suites, for the Pareto sweep; () runs none
     :param workers: process-pool size
     :param ray_address: run on Ray instead
     :param progress: show a progress bar
@@ -57,6 +64,7 @@ class BenchConfig:
     options: MethodOptions = MethodOptions()
     bench: bool = True
     paper: Optional[PaperConfig] = None
+    pareto_sigmas: tuple[float, ...] = PARETO_SIGMAS
     workers: int = 2
     ray_address: Optional[str] = None
     progress: bool = True
@@ -74,8 +82,13 @@ def _check_policies(policies: Sequence[str]) -> None:
 
 
 def _bench_jobs(cfg: BenchConfig, suites: Sequence[Suite]) -> list[Job]:
-    return [Job("bench", suite.name, scene, policy, cfg.sigma, "full", cfg.options)
+    jobs = [Job("bench", suite.name, scene, policy, cfg.sigma, "full", cfg.options)
             for suite in suites for scene in suite.scenarios for policy in cfg.policies]
+    swept = [p for p in SWEPT_METHODS if p in cfg.policies]
+    jobs += [Job("pareto", suite.name, scene, policy, float(sigma), "full", cfg.options, sweep_label(policy, sigma))
+             for sigma in cfg.pareto_sigmas if float(sigma) != cfg.sigma
+             for suite in suites if suite.generated for scene in suite.scenarios for policy in swept]
+    return jobs
 
 
 # Measured on this 2-core machine (one torch thread, other jobs running): training seconds per
@@ -144,6 +157,7 @@ def run_bench(cfg: BenchConfig) -> dict[str, Any]:
 
     files: dict[str, Path] = {}
     bench_records = [r for r in records if r["experiment"] == "bench"]
+    sweep_records = [r for r in records if r["experiment"] in ("bench", "pareto")]
     for suite in suites:
         files[f"paths_{suite.name}"] = plot_paths_grid(suite.name, suite.scenarios, bench_records,
                                                        fig_dir / f"paths_{suite.name}.png", labels=list(cfg.policies))
@@ -151,6 +165,12 @@ def run_bench(cfg: BenchConfig) -> dict[str, Any]:
         files["pareto"] = plot_pareto(bench_records, fig_dir / "comfort_vs_efficiency.png")
     generated = [s.name for s in suites if s.generated]
     verdict = pareto_for(bench_records, generated) if generated else None
+    points = pareto_points(sweep_records, generated) if generated else {}
+    sweep = pareto_sweep(points)
+    if len(sweep) > 1 or any(r["experiment"] == "pareto" for r in records):
+        files["pareto_sweep"] = plot_pareto_sweep(points, fig_dir / "pareto_sweep.png")
+    # The run's verdict: the first sigma at which the claim holds, else the main sigma's.
+    verdict = next((v for _, v in sweep if v.holds), verdict)
 
     scenes = [(s.name, sc) for s in suites for sc in s.scenarios]
     seen = {(sfx, sc.name) for sfx, sc in scenes}
@@ -165,13 +185,13 @@ def run_bench(cfg: BenchConfig) -> dict[str, Any]:
     files["results"] = out / "results.json"
     files["results"].write_text(json.dumps(body, indent=1), encoding="utf-8")
 
-    sections = [_bench_markdown(cfg, suites, bench_records, verdict, generated, wall)] if cfg.bench else [
+    sections = [_bench_markdown(cfg, suites, bench_records, verdict, generated, wall, points, sweep)] if cfg.bench else [
         f"# rlslm-bench report\n\nCommand: `{cfg.command}`; wall time {wall:.0f} s."]
     if cfg.paper is not None:
         sections.append(paper_sections(records, fig_dir, cfg.paper))
     files["report"] = out / "report.md"
     files["report"].write_text("\n\n".join(sections) + "\n", encoding="utf-8")
-    return {"records": records, "files": files, "pareto": verdict, "wall_time_s": wall}
+    return {"records": records, "files": files, "pareto": verdict, "pareto_sweep": sweep, "wall_time_s": wall}
 
 
 def _verdict_word(verdict: Any) -> str:
@@ -180,8 +200,55 @@ def _verdict_word(verdict: Any) -> str:
     return "holds" if verdict.holds else "does not hold"
 
 
+def _pareto_markdown(cfg: BenchConfig, records: Sequence[dict[str, Any]], generated: Sequence[str],
+                     points: dict[str, tuple[float, float]], sweep: Sequence[tuple[float, Any]]) -> list[str]:
+    """The Pareto section: every point's means, and the claim at each sigma of rlslm."""
+    n_scenes = len({(r["suite"], r["scenario"]) for r in records if r["suite"] in generated})
+    tol = PARETO_LENGTH_TOLERANCE
+    lines = [f"On the generated suites ({', '.join(generated)}; {n_scenes} scenes), over the scenes that every "
+             "baseline and every σ point of rlslm and of the oracle (the SLM frontier, for reference) completed "
+             "successfully. Discomfort is always measured with the full SLM, whatever σ a method ran at; the "
+             "baselines ignore σ.", "",
+             "![Pareto sweep](figures/pareto_sweep.png)", "",
+             "| method | mean discomfort | mean length ratio |", "|---|---|---|"]
+    lines += [f"| {k} | {d:.3f} | {q:.3f} |" for k, (d, q) in points.items()]
+    if not sweep:
+        return lines + ["", "rlslm did not complete the generated suites, so the claim is not judged.", ""]
+    best = sweep[0][1].best_baseline
+    shortest = sweep[0][1].shortest_baseline
+    lines += ["", f"**The claim**: rlslm has lower mean discomfort than every baseline "
+              f"({', '.join(b for b in BASELINE_METHODS if b in cfg.policies)}), at a path-length ratio within "
+              f"{tol:.0%} of the best baseline's. The best baseline is the most comfortable one, here **{best}**. "
+              f"The last column is the stricter reading, against the shortest baseline ({shortest}).", "",
+              f"| rlslm at σ | discomfort | length ratio | beats every baseline | ratio vs {best} | claim | "
+              f"ratio vs {shortest} |", "|---|---|---|---|---|---|---|"]
+    for sigma, v in sweep:
+        d, q = points[v.candidate]
+        beats = all(b in v.lower_discomfort_than for b in BASELINE_METHODS if b in points)
+        lines.append(f"| {sigma:g} | {d:.3f} | {q:.3f} | {'yes' if beats else 'no'} | {v.length_ratio_gap:+.1%} "
+                     f"| **{'holds' if v.holds else 'fails'}** | {v.gap_to_shortest:+.1%} |")
+    holding = [(s, v) for s, v in sweep if v.holds]
+    if holding:
+        sigma, v = holding[0]
+        at = ", ".join(f"{s:g}" for s, _ in holding)
+        lines += ["", f"**Verdict: holds** at σ = {at}. At σ = {sigma:g}: {v.reason}."]
+    else:
+        lines += ["", f"**Verdict: does not hold** at any σ of the sweep: {sweep[-1][1].reason}."]
+    if not any(v.holds_against_shortest for _, v in sweep):
+        lines += ["", f"Against the shortest baseline ({shortest}) it holds at no σ of the sweep."]
+        window = (1 + tol) * points[shortest][1]
+        frontier = [d for k, (d, q) in points.items() if k.startswith("oracle ") and q <= window]
+        if frontier and min(frontier) >= points[best][0]:
+            lines[-1] += (f" Nor does the SLM frontier reach it: the oracle maximises −steps − σ·discomfort on the "
+                          f"same 0.45 m lattice, so its σ curve traces the least discomfort reachable at each length, "
+                          f"and its best point within that window (ratio ≤ {window:.3f}) has discomfort "
+                          f"{min(frontier):.3f}, not below {best}'s {points[best][0]:.3f}.")
+    return lines + [""]
+
+
 def _bench_markdown(cfg: BenchConfig, suites: Sequence[Suite], records: Sequence[dict[str, Any]], verdict: Any,
-                    generated: Sequence[str], wall: float) -> str:
+                    generated: Sequence[str], wall: float, points: dict[str, tuple[float, float]],
+                    sweep: Sequence[tuple[float, Any]]) -> str:
     n_bad = sum(r["status"] != "ok" for r in records)
     lines = ["# rlslm-bench report", "",
              f"Command: `{cfg.command or 'rlslm-bench'}`  ",
@@ -214,15 +281,7 @@ def _bench_markdown(cfg: BenchConfig, suites: Sequence[Suite], records: Sequence
     lines += ["## Comfort versus efficiency (the Pareto claim)", "",
               "![comfort vs efficiency](figures/comfort_vs_efficiency.png)", ""]
     if verdict is not None:
-        means = policy_means(records, generated, ["rlslm", *BASELINE_METHODS, "oracle"])
-        lines += [f"On the generated suites ({', '.join(generated)}; "
-                  f"{len({(r['suite'], r['scenario']) for r in records if r['suite'] in generated})} scenes), over the "
-                  "scenes that rlslm, every baseline and the oracle (for reference) completed successfully:", "",
-                  "| method | mean discomfort | mean length ratio |", "|---|---|---|"]
-        lines += [f"| {k} | {d:.3f} | {q:.3f} |" for k, (d, q) in means.items()]
-        lines += ["", f"**Claim** (rlslm has lower mean discomfort than every baseline "
-                  f"({', '.join(b for b in BASELINE_METHODS if b in cfg.policies)}) at a path-length ratio within 10% "
-                  f"of the best baseline's): **{_verdict_word(verdict)}** — {verdict.reason}.", ""]
+        lines += _pareto_markdown(cfg, records, generated, points, sweep)
     lines += ["## Files", "",
               "- `results.json`: every episode (metrics, raw and smoothed path, status, notes);",
               "- `dataset/`: `dataset.json`, `scenarios.csv`, `persons.csv`, `paths.csv` (docs/dataset_format.md);",

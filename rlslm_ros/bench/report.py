@@ -10,7 +10,7 @@ from typing import Any, Iterable, Optional, Sequence
 import numpy as np
 
 from rlslm_ros.bench.policies import BASELINE_METHODS
-from rlslm_ros.bench.stats import MeanCI, ParetoVerdict, mean_ci, pareto_claim
+from rlslm_ros.bench.stats import PARETO_LENGTH_TOLERANCE, MeanCI, ParetoVerdict, mean_ci, pareto_claim
 from rlslm_ros.core.scenario import Scenario
 
 __all__ = [
@@ -20,6 +20,11 @@ __all__ = [
     "suite_table",
     "policy_means",
     "pareto_for",
+    "pareto_points",
+    "pareto_sweep",
+    "plot_pareto_sweep",
+    "sweep_label",
+    "sweep_sigma",
     "plot_paths_grid",
     "plot_pareto",
     "policy_colour",
@@ -113,16 +118,22 @@ def suite_table(records: Sequence[dict[str, Any]], suite: str, labels: Optional[
 
 
 def policy_means(records: Sequence[dict[str, Any]], suites: Optional[Sequence[str]] = None,
-                 labels: Optional[Sequence[str]] = None) -> dict[str, tuple[float, float]]:
+                 labels: Optional[Sequence[str]] = None, match_sigma: bool = True) -> dict[str, tuple[float, float]]:
     """Per method label: (mean discomfort, mean path-length ratio) over the given suites' scenes.
 
     Only scenes that every one of ``labels`` (default: all methods) completed successfully are
     used, so the means compare the same scenes and a failed episode's 1000-step wander does not
     swamp them (the success rates are in the suite tables).
+
+    :param match_sigma: a scene at another sigma is another scene (False: the same scene at any
+        sigma, for methods run at different sigmas, as in the Pareto sweep)
     """
     rows = [r for r in ok_records(records) if (suites is None or r["suite"] in suites)]
     labels = [lb for lb in (labels if labels is not None else _labels(rows)) if any(r["label"] == lb for r in rows)]
-    key = lambda r: (r["suite"], r["scenario"], r["sigma"])  # noqa: E731
+    if match_sigma:
+        key = lambda r: (r["suite"], r["scenario"], r["sigma"])  # noqa: E731
+    else:
+        key = lambda r: (r["suite"], r["scenario"])  # noqa: E731
     done = {lb: {key(r) for r in rows if r["label"] == lb and r["metrics"]["success"]} for lb in labels}
     common = set.intersection(*done.values()) if done else set()
     out = {}
@@ -131,6 +142,55 @@ def policy_means(records: Sequence[dict[str, Any]], suites: Optional[Sequence[st
         if mine:
             out[lb] = (float(np.mean(metric_values(mine, "discomfort"))), float(np.mean(metric_values(mine, "path_length_ratio"))))
     return out
+
+
+# Methods whose path depends on sigma; the Pareto sweep runs them at several sigmas.
+SWEPT_METHODS = ("rlslm", "oracle")
+
+
+def sweep_label(policy: str, sigma: float) -> str:
+    """The label of one sigma point of a swept method, e.g. ``rlslm (σ=16)``."""
+    return f"{policy} (σ={sigma:g})"
+
+
+def sweep_sigma(label: str) -> Optional[float]:
+    """The sigma of a :func:`sweep_label` label (None for any other label)."""
+    head, sep, tail = label.partition(" (σ=")
+    if not sep or head not in SWEPT_METHODS or not tail.endswith(")"):
+        return None
+    try:
+        return float(tail[:-1])
+    except ValueError:
+        return None
+
+
+def pareto_points(records: Sequence[dict[str, Any]], suites: Sequence[str]) -> dict[str, tuple[float, float]]:
+    """(mean discomfort, mean path-length ratio) of every baseline and of every sigma point of
+    the swept methods, over the scenes of ``suites`` that all of them completed.
+
+    The main benchmark's rlslm and oracle records count as their sigma's point; the sweep's
+    records (experiment ``pareto``) add the others. Discomfort is measured with the full SLM
+    whatever sigma a method ran at, so every point sits on the same axes.
+    """
+    rows = []
+    for r in records:
+        if r["experiment"] == "bench" and r["label"] in SWEPT_METHODS:
+            rows.append({**r, "label": sweep_label(r["label"], r["sigma"])})
+        elif r["experiment"] in ("bench", "pareto"):
+            rows.append(r)
+    labels = [lb for lb in _labels(rows) if lb in BASELINE_METHODS or sweep_sigma(lb) is not None]
+    return policy_means(rows, suites, labels, match_sigma=False)
+
+
+def pareto_sweep(points: dict[str, tuple[float, float]], candidate: str = "rlslm") -> list[tuple[float, ParetoVerdict]]:
+    """The claim of :func:`rlslm_ros.bench.stats.pareto_claim` at each sigma point of
+    ``candidate`` in :func:`pareto_points`, in increasing sigma."""
+    out = []
+    for label in points:
+        sigma = sweep_sigma(label)
+        if sigma is not None and label.startswith(candidate + " "):
+            out.append((sigma, pareto_claim(points, candidate=label)))
+    return sorted(out, key=lambda sv: sv[0])
 
 
 def pareto_for(records: Sequence[dict[str, Any]], suites: Optional[Sequence[str]] = None,
@@ -232,6 +292,51 @@ def plot_pareto(records: Sequence[dict[str, Any]], out: str | Path, suites: Opti
     ax.set_xlabel("mean discomfort (sum of F' over the path; lower is better)")
     ax.set_ylabel("mean path-length ratio (lower is better)")
     ax.set_title("comfort vs efficiency, successful episodes (95% CI); better is lower left", fontsize=10)
+    return _save_scatter(fig, ax, out)
+
+
+def plot_pareto_sweep(points: dict[str, tuple[float, float]], out: str | Path,
+                      tolerance: float = PARETO_LENGTH_TOLERANCE) -> Path:
+    """The Pareto sweep: mean discomfort against mean path-length ratio, one curve per swept
+    method (its sigma points joined, oracle = the SLM frontier), one square per baseline, and
+    the region where the claim holds shaded (below the most comfortable baseline's discomfort,
+    at most ``1 + tolerance`` times its path-length ratio).
+
+    :param points: :func:`pareto_points`
+    :param out: PNG path
+    """
+    from rlslm_ros.viz import new_figure
+
+    fig = new_figure(7.0, 5.0)
+    ax = fig.add_subplot(1, 1, 1)
+    baselines = {k: v for k, v in points.items() if k in BASELINE_METHODS}
+    if baselines:
+        best = min(baselines, key=lambda b: baselines[b][0])
+        d_best, q_best = baselines[best]
+        left = min(v[1] for v in points.values()) - 0.01
+        ax.fill_between([left, q_best * (1 + tolerance)], 0.0, d_best, color="#2ca02c", alpha=0.12, lw=0,
+                        label=f"claim holds (discomfort < {best}'s, ratio ≤ {1 + tolerance:.2f}× {best}'s)")
+    for method, style in (("oracle", "--"), ("rlslm", "-")):
+        pts = sorted((sweep_sigma(k), v) for k, v in points.items() if k.startswith(method + " ") and sweep_sigma(k) is not None)
+        if not pts:
+            continue
+        xs, ys = [v[1] for _, v in pts], [v[0] for _, v in pts]
+        label = "oracle: the SLM frontier (σ sweep)" if method == "oracle" else "rlslm generalist (σ sweep)"
+        ax.plot(xs, ys, style + "o", color=policy_colour(method), ms=5, label=label, zorder=4)
+        for sigma, (d, q) in pts:
+            ax.annotate(f"σ={sigma:g}", (q, d), textcoords="offset points", xytext=(5, 3), fontsize=7,
+                        color=policy_colour(method))
+    for name, (d, q) in baselines.items():
+        ax.plot([q], [d], "s", color=policy_colour(name), mec="k", ms=8, label=name, zorder=5)
+    ax.set_xlabel("mean path-length ratio (lower is better)")
+    ax.set_ylabel("mean discomfort (sum of F' over the path, full SLM; lower is better)")
+    ax.set_title("Pareto sweep on the generated suites (same scenes for every point)", fontsize=10)
+    ax.set_ylim(bottom=0.0)
+    return _save_scatter(fig, ax, out)
+
+
+def _save_scatter(fig: Any, ax: Any, out: str | Path) -> Path:
+    """Grid, legend and layout of a scatter figure, saved as PNG at ``out``."""
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()

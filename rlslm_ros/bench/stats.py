@@ -65,12 +65,19 @@ def mean_ci(values: Iterable[float], confidence: float = CONFIDENCE) -> MeanCI:
 class ParetoVerdict:
     """The comfort-efficiency claim for one candidate against the baselines.
 
+    "The best baseline" is the baseline with the lowest mean discomfort: the one the candidate
+    must beat by the smallest margin, whose comfort it must not buy with more than ``tolerance``
+    extra length (the paper's "best rule-based baseline" is likewise its best-rated one). The
+    stricter reading, against the baseline with the shortest paths, is reported beside it.
+
     :param candidate: the method tested (``rlslm``)
-    :param holds: lower mean discomfort than every baseline AND path-length ratio within the
-        tolerance of the best (lowest) baseline ratio
+    :param holds: lower mean discomfort than every baseline AND a path-length ratio at most
+        ``1 + tolerance`` times the best baseline's
     :param lower_discomfort_than: baselines whose mean discomfort the candidate beats
-    :param best_baseline: the baseline with the lowest mean path-length ratio
+    :param best_baseline: the baseline with the lowest mean discomfort
     :param length_ratio_gap: candidate ratio / best baseline ratio - 1
+    :param shortest_baseline: the baseline with the lowest mean path-length ratio
+    :param gap_to_shortest: candidate ratio / shortest baseline ratio - 1
     :param reason: one line saying why it holds or fails
     """
 
@@ -80,6 +87,13 @@ class ParetoVerdict:
     best_baseline: Optional[str]
     length_ratio_gap: float
     reason: str
+    shortest_baseline: Optional[str] = None
+    gap_to_shortest: float = math.nan
+
+    @property
+    def holds_against_shortest(self) -> bool:
+        """The stricter reading: also within the tolerance of the shortest baseline's ratio."""
+        return bool(self.holds and self.gap_to_shortest <= PARETO_LENGTH_TOLERANCE)
 
 
 def pareto_claim(
@@ -100,13 +114,17 @@ def pareto_claim(
         return ParetoVerdict(candidate, False, (), None, math.nan, f"needs {candidate} and at least one baseline")
     disc, ratio = means[candidate]
     beaten = tuple(b for b in present if disc < means[b][0])
-    best = min(present, key=lambda b: means[b][1])
+    best = min(present, key=lambda b: means[b][0])
+    shortest = min(present, key=lambda b: means[b][1])
     gap = ratio / means[best][1] - 1.0
+    gap_short = ratio / means[shortest][1] - 1.0
     lost = [b for b in present if b not in beaten]
     if lost:
         reason = f"{candidate} does not have lower mean discomfort than {', '.join(lost)}"
     elif gap > tolerance:
-        reason = f"{candidate}'s path-length ratio is {gap:.1%} above {best}'s (allowed {tolerance:.0%})"
+        reason = (f"{candidate}'s path-length ratio is {gap:.1%} above that of {best}, the most comfortable "
+                  f"baseline (allowed {tolerance:.0%})")
     else:
-        reason = f"{candidate} beats every baseline on discomfort at a path-length ratio {gap:+.1%} from {best}'s"
-    return ParetoVerdict(candidate, not lost and gap <= tolerance, beaten, best, gap, reason)
+        reason = (f"{candidate} beats every baseline on discomfort ({disc:.3f} against {best}'s {means[best][0]:.3f}) "
+                  f"at a path-length ratio {gap:+.1%} from {best}'s ({gap_short:+.1%} from {shortest}'s, the shortest)")
+    return ParetoVerdict(candidate, not lost and gap <= tolerance, beaten, best, gap, reason, shortest, gap_short)

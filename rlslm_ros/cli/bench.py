@@ -14,13 +14,14 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 from rlslm_ros.bench.bench import (
-    DEFAULT_POLICIES, DEFAULT_SUITES, QUICK_LIMIT, QUICK_PAPER_LIMIT, QUICK_PER_SCENARIO_STEPS, QUICK_SUITES,
-    BenchConfig, estimate_cpu_seconds, plan_jobs, run_bench,
+    DEFAULT_POLICIES, DEFAULT_SUITES, PARETO_SIGMAS, QUICK_LIMIT, QUICK_PAPER_LIMIT, QUICK_PARETO_SIGMAS,
+    QUICK_PER_SCENARIO_STEPS, QUICK_SUITES, BenchConfig, estimate_cpu_seconds, plan_jobs, run_bench,
 )
 from rlslm_ros.bench.paper import ABLATION_VARIANTS, PaperConfig
 from rlslm_ros.bench.policies import MethodOptions
 from rlslm_ros.bench.runner import require_ray
 from rlslm_ros.cli.common import run_cli
+from rlslm_ros.core.features import SIGMA_MAX
 from rlslm_ros.training.config import PRESETS
 
 VARIANTS = ("full", "wo_hrsc", *ABLATION_VARIANTS[1:])
@@ -38,6 +39,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ray-address", default=None, help="run the jobs on this Ray cluster ('local' starts one)")
     p.add_argument("--quick", action="store_true",
                    help=f"bounded run: {QUICK_LIMIT} scenes per suite, {QUICK_PER_SCENARIO_STEPS} training steps")
+    p.add_argument("--pareto-sigmas", default=None,
+                   help="extra sigmas of rlslm and the oracle on the generated suites for the Pareto sweep, "
+                        f"comma-separated, or 'none' (default: {','.join(f'{v:g}' for v in PARETO_SIGMAS)}; "
+                        f"with --quick: {','.join(f'{v:g}' for v in QUICK_PARETO_SIGMAS)})")
     p.add_argument("--paper", action="store_true", help="also run the paper's sigma and ablation experiments")
     p.add_argument("--paper-only", action="store_true", help="run only the paper's experiments")
     p.add_argument("--limit", type=int, default=None, help="at most N scenes per suite (paper suites too)")
@@ -67,6 +72,23 @@ def _generalist_models(text: str) -> dict[str, Optional[str]]:
     return out
 
 
+def _pareto_sigmas(text: Optional[str], quick: bool) -> tuple[float, ...]:
+    if text is None:
+        return QUICK_PARETO_SIGMAS if quick else PARETO_SIGMAS
+    if text.strip() == "none":
+        return ()
+    out = []
+    for item in filter(None, (t.strip() for t in text.split(","))):
+        try:
+            value = float(item)
+        except ValueError:
+            raise ValueError(f"--pareto-sigmas: {item!r} is not a number") from None
+        if not (0 <= value <= SIGMA_MAX):
+            raise ValueError(f"--pareto-sigmas: {item} is outside [0, {SIGMA_MAX:g}], the generalist's sigma range")
+        out.append(value)
+    return tuple(dict.fromkeys(out))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.workers < 1:
@@ -87,6 +109,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     bad = [p for p in presets if p not in PRESETS]
     if bad:
         raise ValueError(f"--paper-presets: unknown preset {bad[0]!r}; expected some of {', '.join(sorted(PRESETS))} or none")
+    pareto_sigmas = _pareto_sigmas(args.pareto_sigmas, args.quick)
     models = _generalist_models(args.generalist_models)
     models.setdefault("full", args.model)
     paper = None
@@ -99,6 +122,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         policies=tuple(p.strip() for p in args.policies.split(",") if p.strip()),
         suites=args.suites or (QUICK_SUITES if args.quick else DEFAULT_SUITES),
         sigma=args.sigma,
+        pareto_sigmas=pareto_sigmas,
         limit=limit,
         options=MethodOptions(generalist_model=args.model, per_scenario_preset=args.per_scenario_preset,
                               per_scenario_steps=steps, seed=args.seed),
