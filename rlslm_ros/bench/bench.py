@@ -14,9 +14,9 @@ from rlslm_ros.bench.dataset import export_dataset
 from rlslm_ros.bench.paper import PaperConfig, paper_jobs, paper_sections
 from rlslm_ros.bench.policies import BASELINE_METHODS, METHODS, MethodOptions
 from rlslm_ros.bench.report import (SWEPT_METHODS, pareto_for, pareto_points, pareto_sweep, plot_pareto,
-                                    plot_pareto_sweep, plot_paths_grid, suite_table, sweep_label)
-from rlslm_ros.bench.stats import PARETO_LENGTH_TOLERANCE
+                                    plot_pareto_sweep, plot_paths_grid, suite_table, sweep_label, sweep_points)
 from rlslm_ros.bench.runner import Job, run_jobs
+from rlslm_ros.bench.stats import PARETO_LENGTH_TOLERANCE
 from rlslm_ros.bench.suites import Suite, parse_suites
 
 __all__ = ["BenchConfig", "run_bench", "plan_jobs", "estimate_cpu_seconds", "DEFAULT_POLICIES", "DEFAULT_SUITES", "QUICK_SUITES", "QUICK_LIMIT",
@@ -237,7 +237,7 @@ def _pareto_markdown(cfg: BenchConfig, records: Sequence[dict[str, Any]], genera
     if not any(v.holds_against_shortest for _, v in sweep):
         lines += ["", f"Against the shortest baseline ({shortest}) it holds at no σ of the sweep."]
         window = (1 + tol) * points[shortest][1]
-        frontier = [d for k, (d, q) in points.items() if k.startswith("oracle ") and q <= window]
+        frontier = [points[label][0] for _, label in sweep_points(points, "oracle") if points[label][1] <= window]
         if frontier and min(frontier) >= points[best][0]:
             lines[-1] += (f" Nor does the SLM frontier reach it: the oracle maximises −steps − σ·discomfort on the "
                           f"same 0.45 m lattice, so its σ curve traces the least discomfort reachable at each length, "

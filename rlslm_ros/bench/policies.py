@@ -130,8 +130,7 @@ def _rlslm(scenario: Scenario, sigma: float, variant: str, task: TaskParams, opt
     if policy.observation.params != params:
         # A model must see the field it was trained on; a wrong --generalist-models mapping is an error.
         raise ValueError(f"generalist model {policy.source!r} was trained under another SLM variant than {variant!r}")
-    if sigma > policy.max_sigma:
-        raise ValueError(f"generalist model {policy.source!r} was trained on sigma up to {policy.max_sigma:g}, not {sigma:g}")
+    policy.require_sigma(sigma)
     env = SocialNavEnv(scenario, sigma=sigma, slm_params=params, task=task, obs_mode="generalist")
     path, reason = drive(env, policy)
     return Episode(path, reason, info={"model": policy.source})

@@ -24,6 +24,7 @@ __all__ = [
     "pareto_sweep",
     "plot_pareto_sweep",
     "sweep_label",
+    "sweep_points",
     "sweep_sigma",
     "plot_paths_grid",
     "plot_pareto",
@@ -164,6 +165,12 @@ def sweep_sigma(label: str) -> Optional[float]:
         return None
 
 
+def sweep_points(points: dict[str, Any], method: str) -> list[tuple[float, str]]:
+    """(sigma, label) of every sigma point of ``method`` among ``points``' labels, in increasing sigma."""
+    found = ((sweep_sigma(label), label) for label in points if label.startswith(method + " "))
+    return sorted((sigma, label) for sigma, label in found if sigma is not None)
+
+
 def pareto_points(records: Sequence[dict[str, Any]], suites: Sequence[str]) -> dict[str, tuple[float, float]]:
     """(mean discomfort, mean path-length ratio) of every baseline and of every sigma point of
     the swept methods, over the scenes of ``suites`` that all of them completed.
@@ -185,12 +192,7 @@ def pareto_points(records: Sequence[dict[str, Any]], suites: Sequence[str]) -> d
 def pareto_sweep(points: dict[str, tuple[float, float]], candidate: str = "rlslm") -> list[tuple[float, ParetoVerdict]]:
     """The claim of :func:`rlslm_ros.bench.stats.pareto_claim` at each sigma point of
     ``candidate`` in :func:`pareto_points`, in increasing sigma."""
-    out = []
-    for label in points:
-        sigma = sweep_sigma(label)
-        if sigma is not None and label.startswith(candidate + " "):
-            out.append((sigma, pareto_claim(points, candidate=label)))
-    return sorted(out, key=lambda sv: sv[0])
+    return [(sigma, pareto_claim(points, candidate=label)) for sigma, label in sweep_points(points, candidate)]
 
 
 def pareto_for(records: Sequence[dict[str, Any]], suites: Optional[Sequence[str]] = None,
@@ -317,7 +319,7 @@ def plot_pareto_sweep(points: dict[str, tuple[float, float]], out: str | Path,
         ax.fill_between([left, q_best * (1 + tolerance)], 0.0, d_best, color="#2ca02c", alpha=0.12, lw=0,
                         label=f"claim holds (discomfort < {best}'s, ratio ≤ {1 + tolerance:.2f}× {best}'s)")
     for method, style in (("oracle", "--"), ("rlslm", "-")):
-        pts = sorted((sweep_sigma(k), v) for k, v in points.items() if k.startswith(method + " ") and sweep_sigma(k) is not None)
+        pts = [(sigma, points[label]) for sigma, label in sweep_points(points, method)]
         if not pts:
             continue
         xs, ys = [v[1] for _, v in pts], [v[0] for _, v in pts]

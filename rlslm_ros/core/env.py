@@ -270,20 +270,16 @@ class SocialNavEnv(gymnasium.Env):
         self.sigma = float(task.sigma if sigma is None else sigma)
         if not math.isfinite(self.sigma) or self.sigma < 0:
             raise ValueError(f"sigma must be a finite number >= 0, got {sigma!r}")
-        self.sigma_distribution: SigmaDistribution | None = None
-        if sigma_range is not None:
-            if isinstance(sigma_range, SigmaDistribution):
-                lo, hi = sigma_range.low, sigma_range.high
-            else:
-                lo, hi = (float(v) for v in sigma_range)
-                if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi):
-                    raise ValueError(f"sigma_range must be (low, high) with 0 <= low <= high, got {sigma_range!r}")
-            if obs_mode == "generalist" and hi > SIGMA_MAX:
-                raise ValueError(f"the generalist observation encodes sigma up to {SIGMA_MAX}, got {sigma_range!r}")
-            self.sigma_distribution = (sigma_range if isinstance(sigma_range, SigmaDistribution)
-                                       else SigmaDistribution.uniform(lo, hi))
-            sigma_range = (lo, hi)
-        self.sigma_range = sigma_range
+        distribution = sigma_range
+        if sigma_range is not None and not isinstance(sigma_range, SigmaDistribution):
+            lo, hi = (float(v) for v in sigma_range)
+            if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi):
+                raise ValueError(f"sigma_range must be (low, high) with 0 <= low <= high, got {sigma_range!r}")
+            distribution = SigmaDistribution.uniform(lo, hi)
+        if distribution is not None and obs_mode == "generalist" and distribution.high > SIGMA_MAX:
+            raise ValueError(f"the generalist observation encodes sigma up to {SIGMA_MAX}, got {sigma_range!r}")
+        self.sigma_distribution: SigmaDistribution | None = distribution
+        self.sigma_range = (distribution.low, distribution.high) if distribution is not None else None
         self.obs_mode = obs_mode
         self.render_mode = render_mode
         self._scenarios: tuple[Scenario, ...] = ()

@@ -72,12 +72,11 @@ class SigmaEncoding:
         if not (math.isfinite(self.max_sigma) and self.max_sigma > 0):
             raise ValueError(f"sigma encoding max_sigma must be a finite number > 0, got {self.max_sigma!r}")
 
-    def encode(self, sigma: float) -> float:
-        """The feature in [0, 1] of ``sigma`` (clipped to the trained range first)."""
-        s = min(max(float(sigma), 0.0), self.max_sigma)
-        if self.kind == "log1p":
-            return math.log1p(s) / math.log1p(self.max_sigma)
-        return s / self.max_sigma
+    def encode(self, sigma: float | np.ndarray) -> float | np.ndarray:
+        """The feature in [0, 1] of ``sigma`` (clipped to the trained range first; scalar or array)."""
+        s = np.clip(np.asarray(sigma, dtype=np.float64), 0.0, self.max_sigma)
+        f = np.log1p(s) / math.log1p(self.max_sigma) if self.kind == "log1p" else s / self.max_sigma
+        return float(f) if f.ndim == 0 else f
 
     def decode(self, feature: np.ndarray) -> np.ndarray:
         """Inverse of :meth:`encode` on [0, 1] (array in, array out)."""

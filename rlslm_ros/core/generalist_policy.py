@@ -311,9 +311,16 @@ class GeneralistPolicy:
             return obs
         out = np.array(obs, dtype=np.float32, copy=True)
         i = self.observation.sigma_index
-        sigma = ours.decode(out[..., i])
-        out[..., i] = np.vectorize(self.sigma_encoding.encode, otypes=[np.float64])(sigma)
+        out[..., i] = self.sigma_encoding.encode(ours.decode(out[..., i]))
         return out
+
+    def require_sigma(self, sigma: float) -> None:
+        """Refuse a sigma above the one the model was trained on.
+
+        :raises ValueError: naming the model and its range
+        """
+        if sigma > self.max_sigma:
+            raise ValueError(f"sigma {sigma:g} is above the {self.max_sigma:g} that model {self.source!r} was trained on")
 
     @classmethod
     def load(cls, path: str | Path, shield: bool = True, room: Room = Room(), device: str = "cpu") -> "GeneralistPolicy":

@@ -171,9 +171,7 @@ def _generalist_policy(env: SocialNavEnv, model: str | Path | None = None, deter
         raise ValueError("policy 'rlslm' needs an environment with obs_mode='generalist'")
     loaded = GeneralistPolicy.load(model if model is not None else resource_path(DEFAULT_MODEL),
                                    room=env.scenario.room)
-    top = env.sigma_range[1] if env.sigma_range is not None else env.sigma
-    if top > loaded.max_sigma:
-        raise ValueError(f"sigma {top:g} is above the {loaded.max_sigma:g} that model {loaded.source!r} was trained on")
+    loaded.require_sigma(env.sigma_range[1] if env.sigma_range is not None else env.sigma)
 
     def act(obs: np.ndarray, _env: SocialNavEnv) -> int:
         return int(loaded.act(obs, deterministic=deterministic))
