@@ -217,7 +217,12 @@ def test_play_bag_warns_once_per_kind_keeps_spacing_and_clock_follows(tmp_path, 
     # (the exact due times are pinned by the PlaybackClock tests above)
     assert np.median(np.diff(times[:back])) == pytest.approx(0.1, abs=0.02)
     assert np.median(np.diff(times[back:])) == pytest.approx(0.1, abs=0.02)
-    assert times[-1] - times[back] == pytest.approx(stamps[-1] - stamps[back], abs=0.15)
+    # The step itself: message `back` is due with message back - 1. Each side's schedule is
+    # anchored by the median of arrival minus stamp, so that one message received late (the
+    # listener thread descheduled on a loaded VM) moves neither anchor.
+    due_before = np.median(times[:back] - stamps[:back]) + stamps[back - 1]
+    due_after = np.median(times[back:] - stamps[back:]) + stamps[back]
+    assert due_after - due_before == pytest.approx(0.0, abs=0.05), np.round(times - times[0] - (stamps - stamps[0]), 3)
     assert times[back] - times[back - 1] < 0.5
     # /clock: monotonic, except one step back of 1.4 s at the jump
     clocks = np.array([clock_s(m) for m in listener.messages("/clock")])
