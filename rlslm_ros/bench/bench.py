@@ -194,12 +194,6 @@ def run_bench(cfg: BenchConfig) -> dict[str, Any]:
     return {"records": records, "files": files, "pareto": verdict, "pareto_sweep": sweep, "wall_time_s": wall}
 
 
-def _verdict_word(verdict: Any) -> str:
-    if verdict.best_baseline is None:
-        return "not judged"
-    return "holds" if verdict.holds else "does not hold"
-
-
 def _pareto_markdown(cfg: BenchConfig, records: Sequence[dict[str, Any]], generated: Sequence[str],
                      points: dict[str, tuple[float, float]], sweep: Sequence[tuple[float, Any]]) -> list[str]:
     """The Pareto section: every point's means, and the claim at each sigma of rlslm."""

@@ -46,6 +46,7 @@ __all__ = [
     "manifest_path",
     "read_manifest",
     "GENERALIST_FORMAT",
+    "GENERALIST_FORMATS",
 ]
 
 # Written into every generalist model's manifest; a model whose observation layout differs
@@ -53,6 +54,8 @@ __all__ = [
 # sigma / 2 over [0, 2]; format 2 records its sigma encoding in the manifest.
 GENERALIST_FORMAT = "rlslm-generalist/2"
 LEGACY_GENERALIST_FORMAT = "rlslm-generalist/1"
+# Every format GeneralistPolicy.load reads.
+GENERALIST_FORMATS = (GENERALIST_FORMAT, LEGACY_GENERALIST_FORMAT)
 SB3_ZIP_MEMBERS = ("data", "policy.pth")
 # Every zip archive starts with a local file header.
 ZIP_MAGIC = b"PK\x03\x04"
@@ -336,7 +339,7 @@ class GeneralistPolicy:
         observation = GeneralistObservation()
         info = check_model_zip(path)
         manifest = read_manifest(path)
-        if manifest and manifest.get("format") not in (GENERALIST_FORMAT, LEGACY_GENERALIST_FORMAT):
+        if manifest and manifest.get("format") not in GENERALIST_FORMATS:
             raise ModelFileError(
                 f"model file {str(path)!r}: manifest format {manifest.get('format')!r} is not {GENERALIST_FORMAT!r} "
                 f"(nor the older {LEGACY_GENERALIST_FORMAT!r})"

@@ -181,9 +181,9 @@ def _generalist_policy(env: SocialNavEnv, model: str | Path | None = None, deter
 
 def is_generalist_model(path: str | Path | None) -> bool:
     """True for the bundled model (``None``) or a zip whose manifest says it is a generalist."""
-    from rlslm_ros.core.generalist_policy import GENERALIST_FORMAT, LEGACY_GENERALIST_FORMAT, read_manifest
+    from rlslm_ros.core.generalist_policy import GENERALIST_FORMATS, read_manifest
 
-    return path is None or read_manifest(path).get("format") in (GENERALIST_FORMAT, LEGACY_GENERALIST_FORMAT)
+    return path is None or read_manifest(path).get("format") in GENERALIST_FORMATS
 
 
 POLICIES: dict[str, PolicyFactory] = {"model": _model_policy, "rlslm": _generalist_policy}
