@@ -76,6 +76,14 @@ def invariance(policy: GeneralistPolicy, scenes: list, sigma: float) -> dict[str
     return out
 
 
+def _display_path(path: Path) -> str:
+    """``path`` relative to the working directory where it lies under it (manifests stay portable)."""
+    try:
+        return str(Path(path).resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", type=Path, default=None)
@@ -128,7 +136,7 @@ def main() -> None:
     moved = invariance(policy, building_suite(args.invariance_scenes, kinds=BUILDING_KINDS), 2.0)
     for move, share in moved.items():
         print(f"  invariance, {move}: {share:.0%} of {args.invariance_scenes} paths the same, moved", flush=True)
-    report = {"model": str(model_path), "suites": results, "invariance": moved,
+    report = {"model": _display_path(model_path), "suites": results, "invariance": moved,
               "wall_time_s": round(time.time() - started, 1)}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=1), encoding="utf-8")

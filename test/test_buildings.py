@@ -89,7 +89,7 @@ def test_every_kind_gives_valid_scenes(kind):
         assert len(sc.persons) <= cfg.max_persons
         assert sc.crowd == CrowdParams()
         assert sc.geodesic().reachable(np.asarray(sc.start))
-        if kind != "free":  # today's scenes, as they are
+        if kind != "free":  # random_scene's scenes, as they are
             assert passable(sc), sc.name
             xy = np.array([[p.x, p.y] for p in sc.persons]).reshape(-1, 2)
             assert np.all(sc.static_map.clearance_m(xy) >= cfg.person_wall_gap_m), sc.name

@@ -27,7 +27,7 @@ kinds with the same seed differ; without a kind, :func:`building_scene` draws on
 ``lobby``
     A large room with round or square pillars, people in groups, start and goal across it.
 ``free``
-    Today's free-space scene, :func:`random_scene` of the same seed, unchanged (renamed).
+    The free-space scene :func:`random_scene` of the same seed, unchanged (renamed).
 
 Every scene passes :meth:`Scenario.validate`, and its people leave the robot a way through: with
 every person a disc of ``person_radius_m`` drawn onto the map, a path for the robot's disc still
@@ -47,7 +47,7 @@ the building's, so ``moving_share`` never changes a scene's walls, start, goal o
 positions. Scenario YAML holds only some :class:`CrowdParams` fields (model, speed, radius, time
 step, robot visibility): a ``cfg.crowd`` that sets others does not survive a round trip.
 
-``free`` scenes are today's as they are: validated, but their persons are not checked for
+``free`` scenes are :func:`random_scene`'s as they are: validated, but their persons are not checked for
 leaving a way (random_scene never did), and they are not moved unless ``cfg.offset_m`` is set.
 """
 
@@ -1063,7 +1063,7 @@ def lobby_scene(rng: np.random.Generator, name: str, cfg: BuildingConfig = DEFAU
 
 def free_scene(rng: np.random.Generator, name: str, cfg: BuildingConfig = DEFAULT_CONFIG,
                task: TaskParams = TaskParams(), seed: int | None = None) -> Scenario:
-    """Today's free-space scene :func:`random_scene` (``cfg.free``), renamed, moved to ``cfg.offset_m``,
+    """The free-space scene :func:`random_scene` (``cfg.free``), renamed, moved to ``cfg.offset_m``,
     its persons walking in a share ``moving_share``.
 
     :param seed: the random_scene seed; None draws one from ``rng`` (in TRAIN_SEEDS)

@@ -6,7 +6,7 @@ process-pool worker, a Ray node). Three families:
 
 ``building``
     :func:`rlslm_ros.core.buildings.building_scene`: the paper's room with endpoints near the
-    walls, corridors, two rooms joined by a doorway, offices, lobbies, and free space (today's
+    walls, corridors, two rooms joined by a doorway, offices, lobbies, and free space (the
     random scenes, with HRSC-like ones), in the proportions of ``building.kind_weights``.
 ``walking``
     The same scenes with their persons walking to goals of their own (a share ``moving_share``
@@ -49,7 +49,7 @@ CROSSING_FIRST_SEED = 2
 
 
 def _default_building() -> BuildingConfig:
-    # The six kinds evenly; 0-12 persons everywhere; free space keeps today's HRSC-like share.
+    # The six kinds evenly; 0-12 persons everywhere; free space keeps the random scenes' HRSC-like share.
     return BuildingConfig(max_persons=12, free=SceneConfig(max_persons=12, hrsc_like_share=0.15))
 
 
