@@ -1,5 +1,6 @@
 """The bundled generalist on fixed scenes, end to end: arrives, keeps clear, passes behind."""
 
+import dataclasses
 import json
 import math
 
@@ -10,11 +11,12 @@ from rlslm_ros.core.buildings import building_scene
 from rlslm_ros.core.generalist import GeneralistPolicy
 from rlslm_ros.core.metrics import evaluate_path
 from rlslm_ros.core.model_files import GENERALIST_FORMAT, manifest_path
-from rlslm_ros.core.params import DEFAULT_SIGMA
+from rlslm_ros.core.params import DEFAULT_SIGMA, TaskParams
 from rlslm_ros.core.people.motion import CrowdParams
 from rlslm_ros.core.random_scenes import EVAL_SEEDS
 from rlslm_ros.core.resources import DEFAULT_MODEL, default_scenario_path, resource_path
 from rlslm_ros.core.scenario import Person, Room, Scenario, load_scenario, load_scenarios
+from rlslm_ros.evaluation.suites import parse_suite
 from rlslm_ros.planning.scoring import run_policy, run_scene
 
 MODEL = resource_path(DEFAULT_MODEL)
@@ -148,3 +150,13 @@ def test_waits_or_gives_way_to_a_walker_who_crosses(policy):
     assert episode.reason == "goal"
     gaps = np.linalg.norm(episode.persons_path[:, 0, :2] - episode.path, axis=1)
     assert gaps.min() >= 0.6
+
+
+def test_crosses_the_crowdnav_circle_without_touching_the_walkers(policy):
+    # Five ORCA walkers who do not see the robot, all crossing the circle's centre: the shield's
+    # walker lookahead keeps the robot out of their way (the one-step shield alone touched 6 of these 60).
+    suite = parse_suite("crowdnav_circle:60")
+    task = dataclasses.replace(TaskParams(), max_steps=suite.max_steps)
+    reasons = [run_scene(policy, scene, 0.5, task=task)[0].reason for scene in suite.scenarios]
+    assert reasons.count("collision_person") <= 3, reasons
+    assert reasons.count("goal") >= 57, reasons

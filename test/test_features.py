@@ -198,3 +198,27 @@ def test_current_layout_fits_the_space_for_any_crowd():
         persons = np.c_[rng.uniform(0, 15, (k, 2)), rng.uniform(-3, 3, k), rng.uniform(-3, 3, (k, 2))]
         obs = NEW.build(np.array([7.0, 7.0]), np.array([1.0, 1.0]), persons, 24.0, ROOM)
         assert space.contains(obs) and np.all(np.isfinite(obs))
+
+
+def test_walker_slack_hand_values():
+    # one person 2 m ahead on the goal line, walking at the robot at 1 m/s; need 0.65 + 0.15 * 1 = 0.8 m
+    agent, goal = np.array([0.0, 0.0]), np.array([10.0, 0.0])
+    walker = np.array([[2.0, 0.0, math.pi, -1.0, 0.0]])
+    obs = NEW.build(agent, goal, walker, sigma=1.0, step_time_s=0.45)
+    first, ahead = NEW.walker_slack_m(obs, 0.65, margin_s=0.15, hold_steps=3, hold_margin_s=0.2)
+    stay, toward = 2 * N, 0
+    # the stay: the person closes to 1.55 m; then the best way on is backing off at its speed (the
+    # gap stays 1.55 m), which the held move must keep 0.8 + 0.2 = 1.0 m: slack 0.55
+    assert first[stay] == pytest.approx(1.55 - 0.8, abs=1e-5)
+    assert ahead[stay] == pytest.approx(1.55 - 1.0, abs=1e-5)
+    # a full step toward: both close 0.45 m, 1.1 m left; backing off then holds it: 1.1 - 1.0
+    assert first[toward] == pytest.approx(1.1 - 0.8, abs=1e-5)
+    assert ahead[toward] == pytest.approx(1.1 - 1.0, abs=1e-5)
+    # without margins the first slack is the clearance the observation holds (capped), less the distance
+    plain, _ = NEW.walker_slack_m(obs, 0.65)
+    np.testing.assert_allclose(np.minimum(plain, CLEARANCE_SCALE_M - 0.65), NEW.clearances_m(obs) - 0.65, atol=1e-5)
+    # the one-step lookahead agrees with recoverable_mask
+    _, once = NEW.walker_slack_m(obs, 0.65, hold_steps=1)
+    np.testing.assert_array_equal(once >= 0, NEW.recoverable_mask(obs, 0.65))
+    with pytest.raises(ValueError, match="hold_steps"):
+        NEW.walker_slack_m(obs, 0.65, hold_steps=0)

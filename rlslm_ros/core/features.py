@@ -658,24 +658,73 @@ class GeneralistObservation:
         the map beyond the current position, so it is a filter on top of :meth:`safe_mask`.
         """
         present, pos, vel = self.listed_persons(np.asarray(obs, dtype=np.float64))
-        t = self.task.step_time_s
-        moves = self.moves_m()  # (A, 2)
-        # second step b after first step a: robot e_a -> e_a + d_b while a person walks from p + v t to p + 2 v t
-        # (..., A, 1, k, 2): each person relative to the robot after its first move
-        start = pos[..., None, None, :, :] + t * vel[..., None, None, :, :] - moves[:, None, None, :]
-        end = start + t * vel[..., None, None, :, :] - moves[None, :, None, :]  # (..., A, B, k, 2)
-        d = end - start
-        dd = np.sum(d * d, axis=-1)
-        s = np.clip(np.divide(-np.sum(start * d, axis=-1), dd, out=np.zeros_like(dd), where=dd > 0), 0.0, 1.0)
-        gap = np.linalg.norm(start + s[..., None] * d, axis=-1)  # (..., A, B, k)
+        start, step = self._after_first_move(pos, vel)
+        gap = _segment_gaps_m(start, step)  # (..., A, B, k)
         clear = np.all(np.where(present[..., None, None, :], gap >= intimate_m, True), axis=-1)  # (..., A, B)
         return np.any(clear, axis=-1)
+
+    def walker_slack_m(self, obs: np.ndarray, intimate_m: float = SHIELD_M, margin_s: float = 0.0,
+                       hold_steps: int = 3, hold_margin_s: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """How much room each action leaves the listed persons, walking on at their velocities.
+
+        A person walking at speed ``v`` (m/s) asks for ``intimate_m + margin_s * v`` (m): the faster
+        they walk, the farther a wrong guess of their path carries them. For each action ``a``:
+
+        - the first slack: the smallest gap (m) to anyone during ``a``, less that distance;
+        - the lookahead slack: after ``a``, the best next move ``b``'s smallest room both over one
+          step of ``b`` and over ``b`` held for ``hold_steps`` steps, where the held one asks a
+          further ``hold_margin_s * v``. Negative where every way on comes too close.
+
+        Standing persons ask only ``intimate_m`` and never close in, so for a move that is safe
+        against them (first slack >= 0) the stay that follows keeps the lookahead slack >= 0.
+
+        :param obs: observations from :meth:`build`, shape (size,) or (batch, size)
+        :param intimate_m: the shield's distance (m)
+        :param margin_s: extra distance per unit of a person's speed (s)
+        :param hold_steps: how many steps the held next move lasts, >= 1
+        :param hold_margin_s: the held move's further distance per unit of speed (s)
+        :return: (first slack, lookahead slack), each (..., 2n + 1) in m; with no listed person
+            both are ``person_range_m``
+        """
+        if int(hold_steps) < 1:
+            raise ValueError(f"hold_steps must be >= 1, got {hold_steps!r}")
+        present, pos, vel = self.listed_persons(np.asarray(obs, dtype=np.float64))
+        need = intimate_m + margin_s * np.linalg.norm(vel, axis=-1)  # (..., k)
+        room = self.person_range_m
+        moves = self.moves_m()
+        first = _segment_gaps_m(pos[..., None, :, :], self.task.step_time_s * vel[..., None, :, :]
+                                - moves[:, None, :])  # (..., A, k)
+        first_slack = np.min(np.where(present[..., None, :], first - need[..., None, :], room), axis=-1)
+        start, step = self._after_first_move(pos, vel)
+        once = _segment_gaps_m(start, step) - need[..., None, None, :]  # (..., A, B, k)
+        held = (_segment_gaps_m(start, int(hold_steps) * step)
+                - (need + hold_margin_s * np.linalg.norm(vel, axis=-1))[..., None, None, :])
+        worst = np.min(np.where(present[..., None, None, :], np.minimum(once, held), room), axis=-1)
+        return first_slack, worst.max(axis=-1)
+
+    def _after_first_move(self, pos: np.ndarray, vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each listed person relative to the robot after first move a, (..., A, 1, k, 2), and their
+        relative displacement over a step of next move b, (..., 1, B, k, 2)."""
+        t = self.task.step_time_s
+        moves = self.moves_m()  # (A, 2)
+        walk = t * vel[..., None, None, :, :]
+        start = pos[..., None, None, :, :] + walk - moves[:, None, None, :]
+        return start, walk - moves[None, :, None, :]
 
     def similarity(self, spread_m: float = 0.25) -> np.ndarray:
         """How alike two actions' moves are, ``exp(-|d_a - d_b|^2 / (2 spread^2))``, shape (2n + 1, 2n + 1)."""
         moves = self.moves_m()
         diff = moves[:, None, :] - moves[None, :, :]
         return np.exp(-np.sum(diff * diff, axis=-1) / (2.0 * spread_m**2))
+
+
+def _segment_gaps_m(start: np.ndarray, delta: np.ndarray) -> np.ndarray:
+    """Smallest norm of ``start + s * delta`` over s in [0, 1]: the closest approach (m) of two
+    points moving at constant velocity, given their offset at the start and its change (..., 2)."""
+    start, delta = np.broadcast_arrays(start, delta)
+    dd = np.sum(delta * delta, axis=-1)
+    s = np.clip(np.divide(-np.sum(start * delta, axis=-1), dd, out=np.zeros_like(dd), where=dd > 0), 0.0, 1.0)
+    return np.linalg.norm(start + s[..., None] * delta, axis=-1)
 
 
 def _as_moving(persons: Any) -> np.ndarray:

@@ -1,10 +1,17 @@
-"""The trained generalist A2C actor as an acting policy, with an intimate-zone shield.
+"""The trained generalist A2C actor as an acting policy, with a safety shield.
 
 The actor sees :class:`rlslm_ros.core.features.GeneralistObservation` and picks a heading
-relative to the goal direction. Before the choice, the shield removes every heading whose step
-would pass within ``intimate_m`` (0.45 m) of a person. If no heading is left, it takes the one
-with the most clearance. That is a hard safety rule on top of the learned preference, not a
-replacement for it: the actor still ranks the remaining headings.
+relative to the goal direction. Before the choice, the shield removes every move that touches
+the map or passes within ``intimate_m`` (0.65 m, centre to centre) of a person. If no move is
+left, it takes the one with the most clearance. That is a hard safety rule on top of the learned
+preference, not a replacement for it: the actor still ranks the remaining moves.
+
+Among walking persons it looks further (:class:`WalkerShield`): it keeps the moves after which
+the robot still has a way on, both for the next step and for a next move held over
+``hold_steps`` steps, and first of all those that also leave faster walkers more room (their
+paths are guesses, and a guess goes wrong farther at speed). When no move keeps a way on, it
+keeps the ones that come nearest to it. With only standing persons in view the shield is the
+plain one above, so the static scenes' paths do not depend on it.
 
 :class:`GeneralistPolicy` is a :class:`rlslm_ros.core.policy.Policy` for a
 ``SocialNavEnv(obs_mode="generalist")``; :meth:`GeneralistPolicy.action_probs` is for
@@ -16,6 +23,7 @@ SLM variant) and its saved spaces before torch loads anything.
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -41,7 +49,36 @@ from rlslm_ros.core.model_files import (
 from rlslm_ros.core.params import SLMParams, TaskParams
 from rlslm_ros.core.policy import Policy
 
-__all__ = ["GeneralistPolicy", "PolicyLoadError", "load_policy"]
+__all__ = ["GeneralistPolicy", "PolicyLoadError", "WalkerShield", "load_policy"]
+
+
+@dataclass(frozen=True)
+class WalkerShield:
+    """How far the shield looks ahead among walking persons (constant-velocity predictions).
+
+    :param margin_s: extra distance (m) per m/s of a walker's speed on the preferred moves: at
+        0.15 s a 1 m/s walker is kept 0.8 m away centre to centre, a 0.2 m gap between two 0.3 m
+        discs (CrowdNav's discomfort distance)
+    :param hold_steps: a way on must also hold with the next move kept for this many steps
+    :param hold_margin_s: the held move's further distance (m) per m/s of speed
+    :param near_best_m: where no move keeps a way on, the moves within this (m) of the best
+        lookahead slack stay allowed
+    :param walking_mps: a listed person faster than this (m/s) counts as walking
+    """
+
+    margin_s: float = 0.15
+    hold_steps: int = 3
+    hold_margin_s: float = 0.2
+    near_best_m: float = 0.05
+    walking_mps: float = 0.05
+
+    def __post_init__(self) -> None:
+        for name in ("margin_s", "hold_margin_s", "near_best_m", "walking_mps"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"WalkerShield.{name} must be a finite number >= 0, got {value!r}")
+        if int(self.hold_steps) != self.hold_steps or self.hold_steps < 1:
+            raise ValueError(f"WalkerShield.hold_steps must be an integer >= 1, got {self.hold_steps!r}")
 
 
 def _check_spaces(
@@ -90,6 +127,7 @@ class GeneralistPolicy(Policy):
     :param sigma_encoding: the sigma encoding the model was trained with. Observations always
         come in ``observation``'s encoding (the current one, as environments build them); for a
         model trained with another, :meth:`act` re-encodes the sigma feature before the actor.
+    :param walkers: the shield's lookahead among walking persons; None: the one-step lookahead only
     """
 
     def __init__(
@@ -100,6 +138,7 @@ class GeneralistPolicy(Policy):
         intimate_m: float | None = None,
         source: str = "<model>",
         sigma_encoding: SigmaEncoding | None = None,
+        walkers: WalkerShield | None = WalkerShield(),
     ) -> None:
         _check_spaces(source, tuple(model.observation_space.shape or ()), getattr(model.action_space, "n", None),
                       str(model.action_space), observation)
@@ -110,6 +149,7 @@ class GeneralistPolicy(Policy):
         self.intimate_m = default_shield if intimate_m is None else float(intimate_m)
         self.source = source
         self.sigma_encoding = sigma_encoding if sigma_encoding is not None else observation.sigma_encoding
+        self.walkers = walkers
 
     @property
     def obs_mode(self) -> str:  # type: ignore[override]
@@ -146,7 +186,8 @@ class GeneralistPolicy(Policy):
                              f"that model {self.source!r} was trained on")
 
     @classmethod
-    def load(cls, path: str | Path, shield: bool = True, device: str = "cpu") -> GeneralistPolicy:
+    def load(cls, path: str | Path, shield: bool = True, device: str = "cpu",
+             walkers: WalkerShield | None = WalkerShield()) -> GeneralistPolicy:
         """Load a generalist model zip, refusing anything else with a one-line error.
 
         The file, its manifest (when present) and the zip's saved spaces are checked before
@@ -186,7 +227,7 @@ class GeneralistPolicy(Policy):
             raise ModelFileError(
                 f"model file {str(path)!r}: its manifest names SLM variant {variant!r}: {exc}") from exc
         return cls(load_sb3_model(path, device), observation, shield=shield, source=str(path),
-                   sigma_encoding=sigma_encoding)
+                   sigma_encoding=sigma_encoding, walkers=walkers)
 
     def reset(self, env: Any) -> None:
         """Check that ``env`` is a generalist-mode environment this model can serve.
@@ -220,6 +261,32 @@ class GeneralistPolicy(Policy):
             probs = self.model.policy.get_distribution(tensor).distribution.probs.cpu().numpy()
         return probs[0] if single else probs
 
+    def _walking(self, obs: np.ndarray) -> np.ndarray:
+        """Which observations (batch,) list a walking person (always False without ``walkers``)."""
+        slack = getattr(self.observation, "walker_slack_m", None)
+        if self.walkers is None or slack is None:
+            return np.zeros(np.atleast_2d(obs).shape[0], dtype=bool)
+        present, _, vel = self.observation.listed_persons(np.atleast_2d(obs))
+        return np.any(present & (np.linalg.norm(vel, axis=-1) > self.walkers.walking_mps), axis=-1)
+
+    def _walker_moves(self, obs: np.ndarray, safe: np.ndarray) -> np.ndarray:
+        """The safe moves the walker lookahead keeps, (batch, n_actions): the first non-empty of
+        those that leave the walkers their margins and a way on, those that keep a way on without
+        the step margin (the held move keeps its own), and those nearest to keeping one; all
+        False where nothing is safe (the fallback decides)."""
+        w = self.walkers
+        assert w is not None
+        o = np.atleast_2d(obs)
+        first, ahead = self.observation.walker_slack_m(o, self.intimate_m, w.margin_s, w.hold_steps,
+                                                       w.hold_margin_s)
+        _, plain = self.observation.walker_slack_m(o, self.intimate_m, 0.0, w.hold_steps, w.hold_margin_s)
+        best = np.max(np.where(safe, plain, -np.inf), axis=1, keepdims=True)
+        tiers = (safe & (first >= 0) & (ahead >= 0), safe & (plain >= 0), safe & (plain >= best - w.near_best_m))
+        allowed = safe
+        for tier in reversed(tiers):
+            allowed = np.where(tier.any(axis=1, keepdims=True), tier, allowed)
+        return allowed
+
     def act(self, obs: np.ndarray, deterministic: bool = True, rng: np.random.Generator | None = None) -> Any:
         """Relative action(s) for observation(s), after the shield.
 
@@ -237,7 +304,11 @@ class GeneralistPolicy(Policy):
             if lookahead is not None:
                 # prefer moves from which the walking persons still leave a way on
                 ahead = safe & np.atleast_2d(lookahead(obs, self.intimate_m))
-                safe = np.where(ahead.any(axis=1, keepdims=True), ahead, safe)
+                allowed = np.where(ahead.any(axis=1, keepdims=True), ahead, safe)
+                walking = self._walking(obs)
+                if walking.any():
+                    allowed = np.where(walking[:, None], self._walker_moves(obs, safe), allowed)
+                safe = allowed
             score = np.atleast_2d(self.observation.fallback_scores(obs))
             none_safe = ~safe.any(axis=1)
             # Where every move is unsafe, the one with the most person clearance off the map is taken.
