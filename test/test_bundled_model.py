@@ -160,3 +160,12 @@ def test_crosses_the_crowdnav_circle_without_touching_the_walkers(policy):
     reasons = [run_scene(policy, scene, 0.5, task=task)[0].reason for scene in suite.scenarios]
     assert reasons.count("collision_person") <= 3, reasons
     assert reasons.count("goal") >= 57, reasons
+
+
+@pytest.mark.parametrize("sigma", [0.5, 2.0])
+def test_rooms_with_endpoints_at_the_walls_all_succeed(policy, sigma):
+    # these rooms put people between the walls and the endpoints; without the standing-person
+    # rules the robot waited or went back and forth in front of a gap in 2 of these 25 rooms at
+    # sigma 0.5 and in 1 at sigma 2
+    reasons = [run_scene(policy, scene, sigma)[0].reason for scene in parse_suite("near_walls:25").scenarios]
+    assert reasons.count("goal") == len(reasons), reasons

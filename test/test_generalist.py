@@ -9,7 +9,7 @@ import pytest
 
 from rlslm_ros.cli.train import main as train_main
 from rlslm_ros.core.features import GeneralistObservation
-from rlslm_ros.core.generalist import GeneralistPolicy
+from rlslm_ros.core.generalist import GeneralistPolicy, StandingShield
 from rlslm_ros.core.model_files import GENERALIST_FORMAT, ModelFileError
 from rlslm_ros.core.policy import StepPolicy
 from rlslm_ros.core.random_scenes import random_scene
@@ -65,7 +65,9 @@ def test_shield_never_steps_into_the_intimate_zone(tiny_run):
         obs = obs_builder.build(agent, goal, persons, 1.0, Room().to_map())
         action = int(policy.act(obs))
         if obs_builder.safe_mask(obs).any():
-            assert obs_builder.safe_mask(obs)[action]
+            # among standing persons the actor's own choice may squeeze down to 0.605 m (the discs touch at 0.6 m)
+            assert obs_builder.map_free(obs)[action]
+            assert obs_builder.clearances_m(obs)[action] >= StandingShield().squeeze_m
 
 
 def test_bad_model_files_give_one_line_errors(tmp_path, tiny_run):

@@ -8,8 +8,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from rlslm_ros.core.env import SocialNavEnv
+from rlslm_ros.core.episode import run_episode
 from rlslm_ros.core.features import GeneralistObservation
-from rlslm_ros.core.generalist import GeneralistPolicy, WalkerShield
+from rlslm_ros.core.generalist import GeneralistPolicy, StandingShield, WalkerShield
+from rlslm_ros.core.scenario import Person, Scenario
 
 OBS = GeneralistObservation()
 TOWARD = 0  # the full step along the reference heading (toward the goal in free space)
@@ -33,8 +36,11 @@ class _Fixed(GeneralistPolicy):
         return p
 
 
-def _policy(walkers, favourite: int = TOWARD) -> GeneralistPolicy:
-    policy = _Fixed(_Model(), OBS, walkers=walkers)
+STANDING = StandingShield()
+
+
+def _policy(walkers, favourite: int = TOWARD, standing: StandingShield | None = STANDING) -> GeneralistPolicy:
+    policy = _Fixed(_Model(), OBS, walkers=walkers, standing=standing)
     policy.favourite = favourite
     return policy
 
@@ -78,7 +84,36 @@ def test_a_batch_is_shielded_row_by_row():
 
 
 @pytest.mark.parametrize("field, value", [("margin_s", -0.1), ("hold_margin_s", float("nan")), ("hold_steps", 0),
-                                          ("hold_steps", 1.5), ("walking_mps", -1.0)])
+                                          ("hold_steps", 1.5)])
 def test_walker_shield_settings_are_checked(field, value):
     with pytest.raises(ValueError, match=f"WalkerShield.{field}"):
         WalkerShield(**{field: value})
+
+
+@pytest.mark.parametrize("field, value", [("squeeze_m", -0.1), ("revisit_m", float("inf")), ("memory_steps", 0)])
+def test_standing_shield_settings_are_checked(field, value):
+    with pytest.raises(ValueError, match=f"StandingShield.{field}"):
+        StandingShield(**{field: value})
+
+
+def test_among_standing_persons_the_actors_choice_may_squeeze_past_but_not_among_walkers():
+    # a person 0.75 m ahead and 0.62 m aside: the step toward passes 0.62 m from them
+    for velocity, allowed in (((0.0, 0.0), True), ((0.0, -0.5), False)):
+        persons = np.array([[0.45, 0.62, -math.pi / 2, *velocity]])
+        obs = OBS.build(np.zeros(2), np.array([10.0, 0.0]), persons, sigma=1.0)
+        if allowed:
+            assert 0.605 <= OBS.clearances_m(obs)[TOWARD] < 0.65
+        assert (int(_policy(walkers=WalkerShield()).act(obs)) == TOWARD) is allowed
+        assert int(_policy(walkers=WalkerShield(), standing=None).act(obs)) != TOWARD
+
+
+def test_among_standing_persons_the_robot_neither_waits_nor_goes_back():
+    # an actor that always wants to wait, next to a standing person: staying would repeat forever
+    scene = Scenario("wait", (0.0, 0.0), (8.0, 0.0), (Person(2.0, 1.5, -math.pi / 2),))
+    stay = OBS.stay_action
+    env = SocialNavEnv(scene, sigma=1.0, obs_mode="generalist")
+    episode = run_episode(env, _policy(walkers=WalkerShield(), favourite=stay), max_steps=30)
+    places = np.round(episode.path, 6)
+    assert len(np.unique(places, axis=0)) == len(places)  # every step goes somewhere new
+    stuck = run_episode(env, _policy(walkers=WalkerShield(), favourite=stay, standing=None), max_steps=30)
+    assert np.allclose(stuck.path, scene.start) and len(stuck.path) == 31

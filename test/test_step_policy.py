@@ -118,6 +118,38 @@ def test_model_file_errors(tmp_path):
 
 # --- step chaining ------------------------------------------------------------------------
 
+class _Recorder(GreedySLMPolicy):
+    """The greedy lookahead, recording which episode calls the adapter makes on which copy."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.calls: list[tuple[int, str]] = []  # shared by the adapter's shallow copies
+
+    def reset(self, env):
+        self.calls.append((id(self), "reset"))
+        super().reset(env)
+
+    def resume(self, env):
+        self.calls.append((id(self), "resume"))
+        super().reset(env)
+
+
+def test_steps_toward_one_goal_resume_one_episode_and_plans_start_their_own():
+    recorder = _Recorder()
+    stepper = StepPolicy(recorder)
+    goal, other = np.array([8.0, 0.0]), np.array([0.0, 8.0])
+    for x in (0.0, 0.45, 0.9):
+        stepper.next_step(np.array([x, 0.0]), 0.0, goal, NOBODY, 1.0)
+    stepper.predicted_path(np.array([0.9, 0.0]), 0.0, goal, NOBODY, 1.0, 5)
+    stepper.next_step(np.array([1.35, 0.0]), 0.0, goal, NOBODY, 1.0)
+    stepper.next_step(np.array([1.35, 0.0]), 0.0, other, NOBODY, 1.0)
+    step_policy, plan_policy = stepper._local.step[1], stepper._local.plan[1]
+    assert [c for i, c in recorder.calls if i == id(step_policy)] == ["reset", "resume", "resume", "resume", "reset"]
+    assert [c for i, c in recorder.calls if i == id(plan_policy)] == ["reset"]
+    with pytest.raises(ValueError, match="role"):
+        stepper.model_env(np.zeros(2), goal, NOBODY, 1.0, role="other")
+
+
 def test_steps_chain_exactly_one_step_apart_and_stop_at_the_goal():
     tracker = StepTracker(greedy())
     tracker.set_goal(5.0, 7.0)

@@ -10,8 +10,10 @@ Among walking persons it looks further (:class:`WalkerShield`): it keeps the mov
 the robot still has a way on, both for the next step and for a next move held over
 ``hold_steps`` steps, and first of all those that also leave faster walkers more room (their
 paths are guesses, and a guess goes wrong farther at speed). When no move keeps a way on, it
-keeps the ones that come nearest to it. With only standing persons in view the shield is the
-plain one above, so the static scenes' paths do not depend on it.
+keeps the ones that come nearest to it. When nobody in view walks (:class:`StandingShield`),
+the actor's own choice of a move may pass closer, down to 5 mm between the discs, and the robot
+goes to the least visited of the allowed places (a new one first): among standing persons a
+stay or a move back would repeat forever.
 
 :class:`GeneralistPolicy` is a :class:`rlslm_ros.core.policy.Policy` for a
 ``SocialNavEnv(obs_mode="generalist")``; :meth:`GeneralistPolicy.action_probs` is for
@@ -23,6 +25,8 @@ SLM variant) and its saved spaces before torch loads anything.
 from __future__ import annotations
 
 import dataclasses
+import math
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -49,7 +53,10 @@ from rlslm_ros.core.model_files import (
 from rlslm_ros.core.params import SLMParams, TaskParams
 from rlslm_ros.core.policy import Policy
 
-__all__ = ["GeneralistPolicy", "PolicyLoadError", "WalkerShield", "load_policy"]
+__all__ = ["GeneralistPolicy", "PolicyLoadError", "StandingShield", "WalkerShield", "load_policy"]
+
+# A listed person faster than this (m/s) counts as walking; slower ones as standing.
+WALKING_MPS = 0.05
 
 
 @dataclass(frozen=True)
@@ -63,22 +70,49 @@ class WalkerShield:
     :param hold_margin_s: the held move's further distance (m) per m/s of speed
     :param near_best_m: where no move keeps a way on, the moves within this (m) of the best
         lookahead slack stay allowed
-    :param walking_mps: a listed person faster than this (m/s) counts as walking
     """
 
     margin_s: float = 0.15
     hold_steps: int = 3
     hold_margin_s: float = 0.2
     near_best_m: float = 0.05
-    walking_mps: float = 0.05
 
     def __post_init__(self) -> None:
-        for name in ("margin_s", "hold_margin_s", "near_best_m", "walking_mps"):
+        for name in ("margin_s", "hold_margin_s", "near_best_m"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise ValueError(f"WalkerShield.{name} must be a finite number >= 0, got {value!r}")
         if int(self.hold_steps) != self.hold_steps or self.hold_steps < 1:
             raise ValueError(f"WalkerShield.hold_steps must be an integer >= 1, got {self.hold_steps!r}")
+
+
+@dataclass(frozen=True)
+class StandingShield:
+    """How the shield keeps the robot going when nobody in view walks.
+
+    A scene of standing persons does not change while the robot waits, and the actor decides the
+    same in the same place; so a stay, or a move back to where it has been, would repeat forever.
+
+    :param squeeze_m: the actor's own choice may pass a standing person down to this distance (m,
+        centre to centre; the two discs touch at 0.6 m, so 5 mm apart): a standing person is where
+        the observation says, so the shield's margin for walkers' guesses is not needed
+    :param revisit_m: the safe moves that end within this (m) of the fewest places visited on the
+        way to the current goal (here, for the stay, among them) are the ones kept: a new place
+        first, then the least visited
+    :param memory_steps: how many visited places are kept
+    """
+
+    squeeze_m: float = 0.605
+    revisit_m: float = 0.05
+    memory_steps: int = 1000
+
+    def __post_init__(self) -> None:
+        for name in ("squeeze_m", "revisit_m"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"StandingShield.{name} must be a finite number >= 0, got {value!r}")
+        if int(self.memory_steps) != self.memory_steps or self.memory_steps < 1:
+            raise ValueError(f"StandingShield.memory_steps must be an integer >= 1, got {self.memory_steps!r}")
 
 
 def _check_spaces(
@@ -128,6 +162,9 @@ class GeneralistPolicy(Policy):
         come in ``observation``'s encoding (the current one, as environments build them); for a
         model trained with another, :meth:`act` re-encodes the sigma feature before the actor.
     :param walkers: the shield's lookahead among walking persons; None: the one-step lookahead only
+    :param standing: how the shield keeps the robot going when nobody in view walks; None: not at
+        all. Its memory of visited places needs positions, so it works only while the policy is
+        bound to an environment (:meth:`reset`, :meth:`resume`).
     """
 
     def __init__(
@@ -139,6 +176,7 @@ class GeneralistPolicy(Policy):
         source: str = "<model>",
         sigma_encoding: SigmaEncoding | None = None,
         walkers: WalkerShield | None = WalkerShield(),
+        standing: StandingShield | None = StandingShield(),
     ) -> None:
         _check_spaces(source, tuple(model.observation_space.shape or ()), getattr(model.action_space, "n", None),
                       str(model.action_space), observation)
@@ -150,6 +188,9 @@ class GeneralistPolicy(Policy):
         self.source = source
         self.sigma_encoding = sigma_encoding if sigma_encoding is not None else observation.sigma_encoding
         self.walkers = walkers
+        self.standing = standing
+        self._env: Any = None
+        self._visited: deque[np.ndarray] | None = None
 
     @property
     def obs_mode(self) -> str:  # type: ignore[override]
@@ -187,7 +228,8 @@ class GeneralistPolicy(Policy):
 
     @classmethod
     def load(cls, path: str | Path, shield: bool = True, device: str = "cpu",
-             walkers: WalkerShield | None = WalkerShield()) -> GeneralistPolicy:
+             walkers: WalkerShield | None = WalkerShield(),
+             standing: StandingShield | None = StandingShield()) -> GeneralistPolicy:
         """Load a generalist model zip, refusing anything else with a one-line error.
 
         The file, its manifest (when present) and the zip's saved spaces are checked before
@@ -227,14 +269,29 @@ class GeneralistPolicy(Policy):
             raise ModelFileError(
                 f"model file {str(path)!r}: its manifest names SLM variant {variant!r}: {exc}") from exc
         return cls(load_sb3_model(path, device), observation, shield=shield, source=str(path),
-                   sigma_encoding=sigma_encoding, walkers=walkers)
+                   sigma_encoding=sigma_encoding, walkers=walkers, standing=standing)
 
     def reset(self, env: Any) -> None:
-        """Check that ``env`` is a generalist-mode environment this model can serve.
+        """Bind to ``env`` for a new episode (the memory of visited places starts empty).
 
         :raises ValueError: for another observation mode, another SLM variant, or a sigma (or
             sigma range) above the model's
         """
+        self._bind(env)
+        self._visited = deque(maxlen=self.standing.memory_steps if self.standing is not None else 1)
+
+    def resume(self, env: Any) -> None:
+        """Bind to ``env``, reset to the next state of the episode under way (the places visited so
+        far are kept); without one under way the same as :meth:`reset`.
+
+        :raises ValueError: as :meth:`reset`
+        """
+        if self._visited is None:
+            self.reset(env)
+            return
+        self._bind(env)
+
+    def _bind(self, env: Any) -> None:
         base = getattr(env, "unwrapped", env)
         if getattr(base, "obs_mode", self.obs_mode) != self.obs_mode:
             raise ValueError(f"generalist model {self.source!r} needs an environment with obs_mode={self.obs_mode!r}, "
@@ -244,6 +301,7 @@ class GeneralistPolicy(Policy):
                              "environment's")
         sigma_range = getattr(base, "sigma_range", None)
         self.require_sigma(sigma_range[1] if sigma_range is not None else getattr(base, "sigma", 0.0))
+        self._env = base
 
     @property
     def task(self) -> TaskParams:
@@ -262,12 +320,41 @@ class GeneralistPolicy(Policy):
         return probs[0] if single else probs
 
     def _walking(self, obs: np.ndarray) -> np.ndarray:
-        """Which observations (batch,) list a walking person (always False without ``walkers``)."""
-        slack = getattr(self.observation, "walker_slack_m", None)
-        if self.walkers is None or slack is None:
-            return np.zeros(np.atleast_2d(obs).shape[0], dtype=bool)
+        """Which observations (batch,) list a walking person."""
         present, _, vel = self.observation.listed_persons(np.atleast_2d(obs))
-        return np.any(present & (np.linalg.norm(vel, axis=-1) > self.walkers.walking_mps), axis=-1)
+        return np.any(present & (np.linalg.norm(vel, axis=-1) > WALKING_MPS), axis=-1)
+
+    def _standing_moves(self, obs: np.ndarray, allowed: np.ndarray, wanted: np.ndarray,
+                        rows: np.ndarray) -> np.ndarray:
+        """``allowed`` (batch, n_actions) with :class:`StandingShield`'s rules in ``rows`` (batch,):
+        the actor's choice of a move passes a standing person down to ``squeeze_m``, and, for a single
+        bound observation, only the allowed moves to the least visited places are kept."""
+        st = self.standing
+        assert st is not None
+        allowed = allowed.copy()
+        r = np.flatnonzero(rows)
+        squeeze_m = min(st.squeeze_m, self.intimate_m)
+        fits = self.observation.map_free(obs) & (self.observation.clearances_m(obs) >= squeeze_m)
+        # a move, not the stay: waiting among standing persons changes nothing
+        squeezed = fits[r, wanted[r]] & (wanted[r] != self.observation.stay_action)
+        allowed[r, wanted[r]] |= squeezed
+        if self._env is not None and self._visited is not None and len(obs) == 1 and rows[0] and allowed[0].any():
+            visits = self._visits()
+            allowed[0] &= visits <= visits[allowed[0]].min()
+        return allowed
+
+    def _visits(self) -> np.ndarray:
+        """How often (n_actions,) each action's end has been visited (within ``revisit_m``), here included."""
+        assert self.standing is not None and self._visited is not None
+        env = self._env
+        here = np.asarray(env.agent_xy, dtype=np.float64)
+        _, k = env.motion_of_action(0)  # relative heading 0 in the world frame
+        yaw = self.task.heading_yaw_rad(k)
+        c, s = math.cos(yaw), math.sin(yaw)
+        ends = here + self.observation.moves_m() @ np.array([[c, s], [-s, c]])
+        places = np.vstack([here[None, :], *self._visited]) if self._visited else here[None, :]
+        near = np.linalg.norm(ends[:, None, :] - places[None, :, :], axis=-1) < self.standing.revisit_m
+        return np.count_nonzero(near, axis=1)
 
     def _walker_moves(self, obs: np.ndarray, safe: np.ndarray) -> np.ndarray:
         """The safe moves the walker lookahead keeps, (batch, n_actions): the first non-empty of
@@ -306,8 +393,10 @@ class GeneralistPolicy(Policy):
                 ahead = safe & np.atleast_2d(lookahead(obs, self.intimate_m))
                 allowed = np.where(ahead.any(axis=1, keepdims=True), ahead, safe)
                 walking = self._walking(obs)
-                if walking.any():
+                if self.walkers is not None and walking.any():
                     allowed = np.where(walking[:, None], self._walker_moves(obs, safe), allowed)
+                if self.standing is not None and not walking.all():
+                    allowed = self._standing_moves(np.atleast_2d(obs), allowed, wanted, ~walking)
                 safe = allowed
             score = np.atleast_2d(self.observation.fallback_scores(obs))
             none_safe = ~safe.any(axis=1)
@@ -329,6 +418,8 @@ class GeneralistPolicy(Policy):
         else:
             rng = rng or np.random.default_rng()
             actions = np.array([rng.choice(len(p), p=p) for p in masked])
+        if obs.ndim == 1 and self._env is not None and self._visited is not None:
+            self._visited.append(np.array(self._env.agent_xy, dtype=np.float64))
         return actions[0] if obs.ndim == 1 else actions
 
 

@@ -12,7 +12,9 @@ scenario starts at the robot) and asks the acting policy for its first step
 (:meth:`StepPolicy.next_yaw`), or rolls it forward into the predicted path
 (:meth:`StepPolicy.predicted_path`, one :func:`run_episode`). Each thread gets its own model
 environment and its own shallow copy of the policy, because ``policy_node`` plans its
-``social_plan`` in a worker thread while the executor decides step goals.
+``social_plan`` in a worker thread while the executor decides step goals; steps and plans have
+separate ones, so that a policy with memory (the generalist remembers the places it has
+visited on the way to a goal) carries it from step to step while plans start afresh.
 """
 
 from __future__ import annotations
@@ -49,6 +51,11 @@ class Policy:
 
     def reset(self, env: Any) -> None:
         """Prepare for an episode of ``env`` (already reset); raise ValueError if it cannot serve it."""
+
+    def resume(self, env: Any) -> None:
+        """Go on with the episode under way in ``env``, reset to its next state (the nodes' model
+        environment is reset for every decision); a policy with no memory just calls :meth:`reset`."""
+        self.reset(env)
 
     def act(self, obs: np.ndarray, deterministic: bool = True) -> Any:
         """The action for observation ``obs`` (an int, or a 0-d integer array)."""
@@ -140,21 +147,24 @@ class StepPolicy:
         """The largest sigma the policy was trained on (infinite for a planner or a lookahead)."""
         return float(getattr(self.policy, "max_sigma", math.inf))
 
-    def _thread_state(self, first: Scenario) -> tuple[Any, Policy]:
+    def _thread_state(self, first: Scenario, role: str) -> tuple[Any, Policy]:
+        """This thread's model environment and policy copy for ``role``: the steps toward a goal
+        (whose policy keeps its memory from one step to the next) or a planned rollout."""
         local = self._local
-        if not hasattr(local, "env"):
+        if not hasattr(local, role):
             from rlslm_ros.core.env import SocialNavEnv
 
-            local.env = SocialNavEnv(first, slm_params=self.slm_params, task=self.task, obs_mode=self.obs_mode)
-            local.policy = copy.copy(self.policy)
-        return local.env, local.policy
+            env = SocialNavEnv(first, slm_params=self.slm_params, task=self.task, obs_mode=self.obs_mode)
+            setattr(local, role, (env, copy.copy(self.policy)))
+        return getattr(local, role)
 
     def _scenario(self, start: tuple[float, float], goal: tuple[float, float], persons: tuple[Person, ...]) -> Scenario:
         moving = any(p.is_moving for p in persons)
         crowd = CrowdParams(model="constant_velocity") if moving else CrowdParams()
         return Scenario("state", start, goal, persons, static_map=self.world, crowd=crowd)
 
-    def model_env(self, robot_xy: Any, goal_xy: Any, persons: Any, sigma: float) -> tuple[Any, Policy, np.ndarray]:
+    def model_env(self, robot_xy: Any, goal_xy: Any, persons: Any, sigma: float,
+                  role: str = "plan") -> tuple[Any, Policy, np.ndarray]:
         """This thread's model environment reset to the given state, its policy, and the observation.
 
         :param robot_xy: robot position (m), shape (2,)
@@ -162,16 +172,28 @@ class StepPolicy:
         :param persons: shape (k, 3): x (m), y (m), yaw (rad); or (k, 5) with velocities (m/s),
             which the model environment extrapolates
         :param sigma: weight of social comfort
+        :param role: ``"plan"``: a fresh episode (:meth:`Policy.reset`); ``"step"``: the next step
+            toward the goal of the previous ``"step"`` call, which the policy resumes
+            (:meth:`Policy.resume`; a new goal starts a new episode)
         """
+        if role not in ("plan", "step"):
+            raise ValueError(f"role must be 'plan' or 'step', got {role!r}")
         robot = np.asarray(robot_xy, dtype=np.float64).reshape(2)
         goal = np.asarray(goal_xy, dtype=np.float64).reshape(2)
         rows = np.asarray(persons, dtype=np.float64)
         rows = rows.reshape(len(rows), -1) if rows.size else np.zeros((0, 3))
         people = tuple(Person(float(r[0]), float(r[1]), float(r[2]), *(float(v) for v in r[3:5])) for r in rows)
         state = self._scenario((float(robot[0]), float(robot[1])), (float(goal[0]), float(goal[1])), people)
-        env, policy = self._thread_state(state)
+        env, policy = self._thread_state(state, role)
         obs, _ = env.reset(options={"scenario": state, "sigma": float(sigma)})
-        policy.reset(env)
+        same_goal = role == "step" and getattr(self._local, "goal", None) is not None and bool(
+            np.allclose(self._local.goal, goal, rtol=0.0, atol=1e-6))
+        if same_goal:
+            policy.resume(env)
+        else:
+            policy.reset(env)
+        if role == "step":
+            self._local.goal = goal
         return env, policy, obs
 
     def next_step(self, robot_xy: Any, robot_yaw: float, goal_xy: Any, persons: Any,
@@ -187,7 +209,7 @@ class StepPolicy:
         """
         if not math.isfinite(float(sigma)) or sigma < 0:
             raise ValueError(f"sigma must be a finite number >= 0, got {sigma!r}")
-        env, policy, obs = self.model_env(robot_xy, goal_xy, persons, sigma)
+        env, policy, obs = self.model_env(robot_xy, goal_xy, persons, sigma, role="step")
         length, k = env.motion_of_action(int(policy.act(obs)))
         if k is None or length <= 0:
             return 0.0, float(robot_yaw)
