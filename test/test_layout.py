@@ -122,12 +122,14 @@ def _tracked() -> list[str]:
 def test_tracked_text_names_no_issue_number_and_nothing_outside_the_repo():
     import re
 
+    # a day word dates a text; an absolute path names one machine's tree
     pattern = re.compile("|".join([r"\bissue" + r" [0-9]+", "last" + " session", "this" + " session",
-                                   r"\.\." + "/shared"]),
+                                   r"\.\." + "/shared", r"\bto" + r"day\b", "/wo" + "rk/"]),
                          re.IGNORECASE)
     hits = []
     for name in _tracked():
-        if name == "CHANGELOG.md" or not name.endswith((".py", ".md", ".yaml", ".yml", ".toml", ".txt", ".xml")):
+        if name == "CHANGELOG.md" or not name.endswith((".py", ".md", ".yaml", ".yml", ".toml", ".txt", ".xml",
+                                                        ".json")):
             continue
         for i, line in enumerate((ROOT / name).read_text(encoding="utf-8", errors="replace").splitlines(), 1):
             if pattern.search(line):
