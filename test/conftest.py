@@ -2,7 +2,7 @@
 
 import pytest
 
-from rlslm_ros.testing.ros_testing import Listener, Processes, random_domain, ros_env
+from rlslm_ros.testing.ros_testing import Listener, Processes, private_context, random_domain, ros_env
 
 
 @pytest.fixture
@@ -16,3 +16,10 @@ def ros(tmp_path):
     finally:
         procs.stop_all()
         listener.close()
+
+
+@pytest.fixture
+def context():
+    """An rclpy context of its own for in-process nodes (rlslm_ros.testing.ros_testing.InProcess)."""
+    with private_context() as ctx:
+        yield ctx

@@ -20,18 +20,6 @@ JAZZY_INFINITE = {"sec": 9223372036, "nsec": 854775807}
 FOXY_INFINITE = {"sec": 2147483647, "nsec": 4294967295}
 
 
-@pytest.fixture
-def context():
-    import rclpy
-
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=random_domain())
-    try:
-        yield ctx
-    finally:
-        rclpy.try_shutdown(context=ctx)
-
-
 def run(args, timeout_s=STARTUP_TIMEOUT_S):
     return subprocess.run([PYTHON, *args], env=ros_env(random_domain()), capture_output=True, text=True,
                           timeout=timeout_s, cwd="/")

@@ -18,7 +18,16 @@ from std_msgs.msg import String
 from rlslm_ros.core.resources import default_scenario_path
 from rlslm_ros.core.scenario import Room, load_scenario
 from rlslm_ros.ros import conversions as conv
-from rlslm_ros.testing.ros_testing import PYTHON, ROOT, finite_pose, node_cmd, random_domain, ros_env
+from rlslm_ros.testing.ros_testing import (
+    PYTHON,
+    ROOT,
+    InProcess,
+    finite_pose,
+    node_cmd,
+    random_domain,
+    ros_env,
+    spin_until,
+)
 
 BAGS = ROOT / "test" / "bags"
 STEP_M = 0.45
@@ -170,25 +179,6 @@ def test_corrupt_model_and_bad_scenario_exit_1(tmp_path):
 
 # --- in-process: one node and a driver in a private context --------------------------------
 
-@pytest.fixture
-def context():
-    import rclpy
-
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=random_domain())
-    try:
-        yield ctx
-    finally:
-        rclpy.try_shutdown(context=ctx)
-
-
-def spin_until(executor, predicate, timeout_s):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline and not predicate():
-        executor.spin_once(timeout_sec=0.02)
-    return predicate()
-
-
 def test_rolling_window_follows_the_robot_and_refuses_bad_values(context):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -291,47 +281,6 @@ def test_costmap_refuses_a_goal_inside_a_person_as_the_policy_does(context):
         executor.shutdown()
         node.destroy_node()
         driver.destroy_node()
-
-
-class InProcess:
-    """One node under test and a driver node in a private context, with a shared executor."""
-
-    def __init__(self, context, node):
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-
-        self.node = node
-        self.driver = rclpy.create_node("driver", context=context)
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(node)
-        self.executor.add_node(self.driver)
-        self.warnings: list[str] = []
-        warn = node._warn
-
-        def record(key, message):
-            self.warnings.append(message)
-            warn(key, message)
-
-        node._warn = record
-
-    def publisher(self, kind, topic, qos=10):
-        return self.driver.create_publisher(kind, topic, qos)
-
-    def collect(self, kind, topic, qos=10):
-        out = []
-        self.driver.create_subscription(kind, topic, out.append, qos)
-        return out
-
-    def spin(self, predicate=lambda: False, timeout_s=0.5):
-        return spin_until(self.executor, predicate, timeout_s)
-
-    def warned(self, fragment):
-        return [w for w in self.warnings if fragment in w]
-
-    def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self.driver.destroy_node()
 
 
 def policy_in_process(context, *overrides):

@@ -17,74 +17,13 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
 from rlslm_ros.ros import conversions as conv
-from rlslm_ros.testing.ros_testing import PYTHON, node_cmd, random_domain, ros_env, wait_until
+from rlslm_ros.testing.ros_testing import PYTHON, InProcess, node_cmd, random_domain, ros_env, wait_until
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 MAX_V, MAX_W = 0.5, 1.5
 STEP_M = 0.45
 EPS = 1e-9
 SIGINT_WAIT_S = 20.0
-
-
-@pytest.fixture
-def context():
-    import rclpy
-
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=random_domain())
-    try:
-        yield ctx
-    finally:
-        rclpy.try_shutdown(context=ctx)
-
-
-class Rig:
-    """Nodes under test and a driver node in one private context, one executor."""
-
-    def __init__(self, context, *nodes):
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-
-        self.nodes = list(nodes)
-        self.driver = rclpy.create_node("driver", context=context)
-        self.executor = SingleThreadedExecutor(context=context)
-        for node in [*self.nodes, self.driver]:
-            self.executor.add_node(node)
-        self.warnings: list[str] = []
-        for node in self.nodes:
-            if hasattr(node, "_warn"):
-                self._record(node)
-
-    def _record(self, node):
-        warn = node._warn
-
-        def record(key, message):
-            self.warnings.append(message)
-            warn(key, message)
-
-        node._warn = record
-
-    def publisher(self, kind, topic, qos=10):
-        return self.driver.create_publisher(kind, topic, qos)
-
-    def collect(self, kind, topic, qos=10):
-        out = []
-        self.driver.create_subscription(kind, topic, out.append, qos)
-        return out
-
-    def spin(self, predicate=lambda: False, timeout_s=0.5):
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline and not predicate():
-            self.executor.spin_once(timeout_sec=0.01)
-        return predicate()
-
-    def warned(self, fragment):
-        return [w for w in self.warnings if fragment in w]
-
-    def close(self):
-        self.executor.shutdown()
-        for node in [*self.nodes, self.driver]:
-            node.destroy_node()
 
 
 def follower(context, *overrides, managed=False):
@@ -104,7 +43,7 @@ def linear(msg):
 
 def test_follower_drives_toward_the_step_goal_announces_it_and_skips_bad_input(context):
     node = follower(context, ("step_timeout_s", 30.0))
-    rig = Rig(context, node)
+    rig = InProcess(context, node)
     cmds = rig.collect(Twist, "cmd_vel")
     arrivals = rig.collect(PoseStamped, "step_arrival")
     robot_pub = rig.publisher(PoseStamped, "robot_pose")
@@ -150,7 +89,7 @@ def test_follower_drives_toward_the_step_goal_announces_it_and_skips_bad_input(c
 def test_follower_stamped_from_odometry_and_holonomic(context):
     node = follower(context, ("stamped", True), ("pose_source", "odom"), ("robot_model", "holonomic"),
                     ("robot_frame", "base_footprint"))
-    rig = Rig(context, node)
+    rig = InProcess(context, node)
     cmds = rig.collect(TwistStamped, "cmd_vel")
     odom_pub = rig.publisher(Odometry, "odom")
     goal_pub = rig.publisher(PoseStamped, "step_goal")
@@ -175,7 +114,7 @@ def test_follower_stamped_from_odometry_and_holonomic(context):
 
 def test_managed_follower_publishes_only_while_active_and_stops_on_deactivate(context):
     node = follower(context, managed=True)
-    rig = Rig(context, node)
+    rig = InProcess(context, node)
     cmds = rig.collect(Twist, "cmd_vel")
     robot_pub = rig.publisher(PoseStamped, "robot_pose")
     goal_pub = rig.publisher(PoseStamped, "step_goal")
@@ -250,7 +189,7 @@ def test_stub_diff_drive_base_moves_only_on_cmd_vel_and_publishes_odom(context):
     stub = PerceptionStubNode(context=context, parameter_overrides=[
         Parameter("simulate_robot", value=True), Parameter("robot_model", value="diff_drive"),
         Parameter("rate_hz", value=50.0), Parameter("cmd_timeout_s", value=0.3)])
-    rig = Rig(context, stub)
+    rig = InProcess(context, stub)
     poses = rig.collect(PoseStamped, "robot_pose")
     odoms = rig.collect(Odometry, "odom")
     cmd_pub = rig.publisher(Twist, "cmd_vel")
@@ -292,7 +231,7 @@ def test_policy_stub_and_follower_drive_the_base_to_the_goal_without_stopping_at
         Parameter("simulate_robot", value=True), Parameter("robot_model", value="diff_drive"),
         Parameter("publish_goal", value=True), Parameter("rate_hz", value=20.0)])
     policy = PolicyNode(context=context, parameter_overrides=[Parameter("model_path", value="")])
-    rig = Rig(context, stub, policy, follower(context))
+    rig = InProcess(context, stub, policy, follower(context))
     cmds = rig.collect(Twist, "cmd_vel")
     status = rig.collect(String, "policy_status", LATCHED)
     poses = rig.collect(PoseStamped, "robot_pose")
@@ -319,7 +258,7 @@ def test_persons_seen_from_the_robot_are_placed_in_the_map_with_the_pose_at_thei
 
     node = PolicyNode(context=context, parameter_overrides=[Parameter("model_path", value=""),
                                                             Parameter("track_confirm_hits", value=1)])
-    rig = Rig(context, node)
+    rig = InProcess(context, node)
     persons_pub = rig.publisher(PoseArray, "persons")
     robot_pub = rig.publisher(PoseStamped, "robot_pose")
     t0 = 1_000.0

@@ -1,8 +1,10 @@
 """Helpers for tests that talk ROS: an isolated domain, subprocess nodes that are always
-killed, and an in-process listener spinning in its own rclpy context."""
+killed, an in-process listener spinning in its own rclpy context, and in-process nodes under
+test spun with a driver node by one executor."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import random
@@ -11,7 +13,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -152,3 +154,78 @@ class Listener:
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
         self.thread.join(timeout=2.0)
+
+
+@contextlib.contextmanager
+def private_context() -> Iterator[Any]:
+    """An rclpy context of its own on a random domain, shut down on exit."""
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=random_domain())
+    try:
+        yield ctx
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def spin_until(executor: Any, predicate: Callable[[], bool], timeout_s: float, period_s: float = 0.01) -> bool:
+    """Spin ``executor`` until ``predicate()`` holds or ``timeout_s`` passes; the predicate's last value."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and not predicate():
+        executor.spin_once(timeout_sec=period_s)
+    return predicate()
+
+
+class InProcess:
+    """Nodes under test and a driver node in one private context, spun by one executor.
+
+    The nodes' throttled warnings (their ``_warn(key, message)``) are recorded on the way.
+
+    :param context: the rclpy context the nodes were created in
+    :param nodes: the nodes under test; :attr:`node` is the first
+    """
+
+    def __init__(self, context: Any, *nodes: Any) -> None:
+        self.nodes = list(nodes)
+        self.driver = rclpy.create_node("driver", context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        for node in [*self.nodes, self.driver]:
+            self.executor.add_node(node)
+        self.warnings: list[str] = []
+        for node in self.nodes:
+            if hasattr(node, "_warn"):
+                self._record(node)
+
+    @property
+    def node(self) -> Any:
+        """The first node under test."""
+        return self.nodes[0]
+
+    def _record(self, node: Any) -> None:
+        warn = node._warn
+
+        def record(key: str, message: str) -> None:
+            self.warnings.append(message)
+            warn(key, message)
+
+        node._warn = record
+
+    def publisher(self, kind: type, topic: str, qos: QoSProfile | int = 10) -> Any:
+        return self.driver.create_publisher(kind, topic, qos)
+
+    def collect(self, kind: type, topic: str, qos: QoSProfile | int = 10) -> list[Any]:
+        """A list that fills with the messages the driver receives on ``topic``."""
+        out: list[Any] = []
+        self.driver.create_subscription(kind, topic, out.append, qos)
+        return out
+
+    def spin(self, predicate: Callable[[], bool] = lambda: False, timeout_s: float = 0.5) -> bool:
+        return spin_until(self.executor, predicate, timeout_s)
+
+    def warned(self, fragment: str) -> list[str]:
+        """The recorded warnings that contain ``fragment``."""
+        return [w for w in self.warnings if fragment in w]
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        for node in [*self.nodes, self.driver]:
+            node.destroy_node()
