@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from gymnasium import spaces
@@ -82,6 +82,24 @@ def _as_map(world: Any) -> StaticMap | None:
     if to_map is None:
         raise TypeError(f"world must be a StaticMap, None (free space) or a Room, got {type(world).__name__}")
     return to_map()
+
+
+class WalkerGaps(NamedTuple):
+    """Closest approaches (m) to the listed persons of observations (...), as
+    :meth:`GeneralistObservation.walker_gaps_m` computes them (A actions, B next moves, k slots).
+
+    :param present: whether each slot holds a person, (..., k)
+    :param speed: their speed (m/s), (..., k)
+    :param first: during each action, (..., A, k)
+    :param once: during each next move after each action, (..., A, B, k)
+    :param held: during each next move held for the hold steps, (..., A, B, k)
+    """
+
+    present: np.ndarray
+    speed: np.ndarray
+    first: np.ndarray
+    once: np.ndarray
+    held: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -649,22 +667,43 @@ class GeneralistObservation:
         unit = np.stack([np.cos(yaw), np.sin(yaw)], axis=1)
         return np.vstack([l_m * unit, 0.5 * l_m * unit, np.zeros((1, 2))])
 
-    def recoverable_mask(self, obs: np.ndarray, intimate_m: float = SHIELD_M) -> np.ndarray:
+    def recoverable_mask(self, obs: np.ndarray, intimate_m: float = SHIELD_M,
+                         gaps: WalkerGaps | None = None) -> np.ndarray:
         """Actions after which some move keeps at least ``intimate_m`` from every listed person during
         the following step too, the persons walking on at their velocities (bool, (..., 2n + 1)).
 
         A move can be safe for its own step and still lead where every next move meets someone (two
         walkers closing in); this looks one step further. It knows only the listed persons and not
         the map beyond the current position, so it is a filter on top of :meth:`safe_mask`.
+
+        :param gaps: :meth:`walker_gaps_m` of ``obs``, when already at hand
         """
-        present, pos, vel = self.listed_persons(np.asarray(obs, dtype=np.float64))
-        start, step = self._after_first_move(pos, vel)
-        gap = _segment_gaps_m(start, step)  # (..., A, B, k)
-        clear = np.all(np.where(present[..., None, None, :], gap >= intimate_m, True), axis=-1)  # (..., A, B)
+        g = gaps if gaps is not None else self.walker_gaps_m(obs, hold_steps=1)
+        clear = np.all(np.where(g.present[..., None, None, :], g.once >= intimate_m, True), axis=-1)  # (..., A, B)
         return np.any(clear, axis=-1)
 
+    def walker_gaps_m(self, obs: np.ndarray, hold_steps: int = 3) -> WalkerGaps:
+        """The closest approaches (m) to each listed person, the persons walking on at their
+        velocities: during each action, during each next move after it, and during each next move
+        held for ``hold_steps`` steps (:class:`WalkerGaps`).
+
+        :param obs: observations from :meth:`build`, shape (size,) or (batch, size)
+        :param hold_steps: how many steps the held next move lasts, >= 1
+        """
+        if int(hold_steps) != hold_steps or hold_steps < 1:
+            raise ValueError(f"hold_steps must be an integer >= 1, got {hold_steps!r}")
+        present, pos, vel = self.listed_persons(np.asarray(obs, dtype=np.float64))
+        moves = self.moves_m()
+        first = _segment_gaps_m(pos[..., None, :, :], self.task.step_time_s * vel[..., None, :, :]
+                                - moves[:, None, :])  # (..., A, k)
+        start, step = self._after_first_move(pos, vel)
+        once = _segment_gaps_m(start, step)  # (..., A, B, k)
+        held = once if hold_steps == 1 else _segment_gaps_m(start, int(hold_steps) * step)
+        return WalkerGaps(present, np.linalg.norm(vel, axis=-1), first, once, held)
+
     def walker_slack_m(self, obs: np.ndarray, intimate_m: float = SHIELD_M, margin_s: float = 0.0,
-                       hold_steps: int = 3, hold_margin_s: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+                       hold_steps: int = 3, hold_margin_s: float = 0.0,
+                       gaps: WalkerGaps | None = None) -> tuple[np.ndarray, np.ndarray]:
         """How much room each action leaves the listed persons, walking on at their velocities.
 
         A person walking at speed ``v`` (m/s) asks for ``intimate_m + margin_s * v`` (m): the faster
@@ -683,23 +722,17 @@ class GeneralistObservation:
         :param margin_s: extra distance per unit of a person's speed (s)
         :param hold_steps: how many steps the held next move lasts, >= 1
         :param hold_margin_s: the held move's further distance per unit of speed (s)
+        :param gaps: :meth:`walker_gaps_m` of ``obs`` for ``hold_steps``, when already at hand
         :return: (first slack, lookahead slack), each (..., 2n + 1) in m; with no listed person
             both are ``person_range_m``
         """
-        if int(hold_steps) < 1:
-            raise ValueError(f"hold_steps must be >= 1, got {hold_steps!r}")
-        present, pos, vel = self.listed_persons(np.asarray(obs, dtype=np.float64))
-        need = intimate_m + margin_s * np.linalg.norm(vel, axis=-1)  # (..., k)
+        g = gaps if gaps is not None else self.walker_gaps_m(obs, hold_steps)
+        need = intimate_m + margin_s * g.speed  # (..., k)
+        held_need = need + hold_margin_s * g.speed
         room = self.person_range_m
-        moves = self.moves_m()
-        first = _segment_gaps_m(pos[..., None, :, :], self.task.step_time_s * vel[..., None, :, :]
-                                - moves[:, None, :])  # (..., A, k)
-        first_slack = np.min(np.where(present[..., None, :], first - need[..., None, :], room), axis=-1)
-        start, step = self._after_first_move(pos, vel)
-        once = _segment_gaps_m(start, step) - need[..., None, None, :]  # (..., A, B, k)
-        held = (_segment_gaps_m(start, int(hold_steps) * step)
-                - (need + hold_margin_s * np.linalg.norm(vel, axis=-1))[..., None, None, :])
-        worst = np.min(np.where(present[..., None, None, :], np.minimum(once, held), room), axis=-1)
+        first_slack = np.min(np.where(g.present[..., None, :], g.first - need[..., None, :], room), axis=-1)
+        worst = np.minimum(g.once - need[..., None, None, :], g.held - held_need[..., None, None, :])
+        worst = np.min(np.where(g.present[..., None, None, :], worst, room), axis=-1)
         return first_slack, worst.max(axis=-1)
 
     def _after_first_move(self, pos: np.ndarray, vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -721,10 +754,11 @@ class GeneralistObservation:
 def _segment_gaps_m(start: np.ndarray, delta: np.ndarray) -> np.ndarray:
     """Smallest norm of ``start + s * delta`` over s in [0, 1]: the closest approach (m) of two
     points moving at constant velocity, given their offset at the start and its change (..., 2)."""
-    start, delta = np.broadcast_arrays(start, delta)
-    dd = np.sum(delta * delta, axis=-1)
-    s = np.clip(np.divide(-np.sum(start * delta, axis=-1), dd, out=np.zeros_like(dd), where=dd > 0), 0.0, 1.0)
-    return np.linalg.norm(start + s[..., None] * delta, axis=-1)
+    sx, sy, dx, dy = start[..., 0], start[..., 1], delta[..., 0], delta[..., 1]
+    dd = dx * dx + dy * dy
+    s = np.clip(-(sx * dx + sy * dy) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)  # dd = 0: s = 0
+    ex, ey = sx + s * dx, sy + s * dy
+    return np.sqrt(ex * ex + ey * ey)
 
 
 def _as_moving(persons: Any) -> np.ndarray:

@@ -356,7 +356,7 @@ class GeneralistPolicy(Policy):
         near = np.linalg.norm(ends[:, None, :] - places[None, :, :], axis=-1) < self.standing.revisit_m
         return np.count_nonzero(near, axis=1)
 
-    def _walker_moves(self, obs: np.ndarray, safe: np.ndarray) -> np.ndarray:
+    def _walker_moves(self, obs: np.ndarray, safe: np.ndarray, gaps: Any) -> np.ndarray:
         """The safe moves the walker lookahead keeps, (batch, n_actions): the first non-empty of
         those that leave the walkers their margins and a way on, those that keep a way on without
         the step margin (the held move keeps its own), and those nearest to keeping one; all
@@ -365,8 +365,9 @@ class GeneralistPolicy(Policy):
         assert w is not None
         o = np.atleast_2d(obs)
         first, ahead = self.observation.walker_slack_m(o, self.intimate_m, w.margin_s, w.hold_steps,
-                                                       w.hold_margin_s)
-        _, plain = self.observation.walker_slack_m(o, self.intimate_m, 0.0, w.hold_steps, w.hold_margin_s)
+                                                       w.hold_margin_s, gaps=gaps)
+        _, plain = self.observation.walker_slack_m(o, self.intimate_m, 0.0, w.hold_steps, w.hold_margin_s,
+                                                   gaps=gaps)
         best = np.max(np.where(safe, plain, -np.inf), axis=1, keepdims=True)
         tiers = (safe & (first >= 0) & (ahead >= 0), safe & (plain >= 0), safe & (plain >= best - w.near_best_m))
         allowed = safe
@@ -389,12 +390,15 @@ class GeneralistPolicy(Policy):
             safe = np.atleast_2d(self.observation.safe_mask(obs, self.intimate_m))
             lookahead = getattr(self.observation, "recoverable_mask", None)
             if lookahead is not None:
+                # one pass of the geometry serves every lookahead below
+                gaps = self.observation.walker_gaps_m(np.atleast_2d(obs), self.walkers.hold_steps
+                                                      if self.walkers is not None else 1)
                 # prefer moves from which the walking persons still leave a way on
-                ahead = safe & np.atleast_2d(lookahead(obs, self.intimate_m))
+                ahead = safe & lookahead(obs, self.intimate_m, gaps=gaps)
                 allowed = np.where(ahead.any(axis=1, keepdims=True), ahead, safe)
                 walking = self._walking(obs)
                 if self.walkers is not None and walking.any():
-                    allowed = np.where(walking[:, None], self._walker_moves(obs, safe), allowed)
+                    allowed = np.where(walking[:, None], self._walker_moves(obs, safe, gaps), allowed)
                 if self.standing is not None and not walking.all():
                     allowed = self._standing_moves(np.atleast_2d(obs), allowed, wanted, ~walking)
                 safe = allowed
