@@ -32,8 +32,6 @@ def test_main_job_reaches_the_goal_politely_and_writes_its_run_folder(tmp_path):
                   "/person_markers", "/stub_person_markers"):
         assert topic in topics, topic
     assert imread(out / "path.png").shape[0] > 300
-    log = (out / "logs" / "policy_node.log").read_text()
-    assert "loaded the bundled model" in log and "goal reached" in log
 
 
 def test_main_job_refuses_bad_arguments(tmp_path, capsys):

@@ -11,8 +11,10 @@ import signal
 import time
 
 import pytest
+from std_msgs.msg import String
 
 from rlslm_ros.core.scenario import load_scenario
+from rlslm_ros.ros.qos import LATCHED_QOS
 from rlslm_ros.testing.load_testing import (
     IDLE_RATE_HZ,
     ROBOT_LANE_GOALS,
@@ -85,6 +87,7 @@ def test_each_node_killed_and_restarted_in_turn_the_others_run_on_and_the_goal_i
     running = {name: procs.start(name, cmd) for name, cmd in cmds.items()}
     logs = {name: name for name in cmds}  # the current log of each node
     watcher = CostmapWatcher(listener.node)
+    listener.subscribe(String, "/policy_status", LATCHED_QOS)
     player = RobotPlayer(listener.node, scenario.start, [scenario.goal], travel_s=TRAVEL_S, cycle=False).start()
 
     def others_alive(down):
@@ -155,7 +158,8 @@ def test_each_node_killed_and_restarted_in_turn_the_others_run_on_and_the_goal_i
 
         # 4. the run reaches the goal, with every node of the last generation still running
         assert player.done.wait(RECOVERY_TIMEOUT_S), context()
-        assert wait_until(lambda: "goal reached" in procs.log(logs["policy_node"]), 5.0), context()
+        assert wait_until(lambda: "goal_reached" in [m.data for m in listener.messages("/policy_status")], 5.0), \
+            context()
         assert math.dist(player.pose[:2], scenario.goal) <= GOAL_TOLERANCE_M
         assert others_alive(None), context()
         assert player.nonfinite_steps == 0

@@ -58,6 +58,7 @@ def test_suite_end_to_end_with_the_bad_messages_bag(ros):
     for topic, kind in (("/step_goal", PoseStamped), ("/social_plan", Path), ("/robot_pose", PoseStamped),
                         ("/persons", PoseArray)):
         listener.subscribe(kind, topic)
+    listener.subscribe(String, "/policy_status", LATCHED)
     policy = procs.start("policy", node_cmd("policy_node", "model_path:=''"))
     field = procs.start("field", node_cmd("comfort_field_node", "rate_hz:=5.0"))
     stub = procs.start("stub", node_cmd("perception_stub_node", "simulate_robot:=true", "publish_persons:=false",
@@ -68,7 +69,7 @@ def test_suite_end_to_end_with_the_bad_messages_bag(ros):
                                   "--start-delay-s", "5"])
 
     def reached():
-        return "goal reached" in procs.log("policy")
+        return "goal_reached" in [m.data for m in listener.messages("/policy_status")]
 
     assert listener.wait_for(reached, E2E_TIMEOUT_S), procs.log("policy")
     # the map came twice (the bag and the stub both latch it): the same map, prepared once
