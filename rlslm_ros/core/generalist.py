@@ -319,11 +319,6 @@ class GeneralistPolicy(Policy):
             probs = self.model.policy.get_distribution(tensor).distribution.probs.cpu().numpy()
         return probs[0] if single else probs
 
-    def _walking(self, obs: np.ndarray) -> np.ndarray:
-        """Which observations (batch,) list a walking person."""
-        present, _, vel = self.observation.listed_persons(np.atleast_2d(obs))
-        return np.any(present & (np.linalg.norm(vel, axis=-1) > WALKING_MPS), axis=-1)
-
     def _standing_moves(self, obs: np.ndarray, allowed: np.ndarray, wanted: np.ndarray,
                         rows: np.ndarray) -> np.ndarray:
         """``allowed`` (batch, n_actions) with :class:`StandingShield`'s rules in ``rows`` (batch,):
@@ -396,7 +391,7 @@ class GeneralistPolicy(Policy):
                 # prefer moves from which the walking persons still leave a way on
                 ahead = safe & lookahead(obs, self.intimate_m, gaps=gaps)
                 allowed = np.where(ahead.any(axis=1, keepdims=True), ahead, safe)
-                walking = self._walking(obs)
+                walking = np.any(gaps.present & (gaps.speed > WALKING_MPS), axis=-1)  # (batch,)
                 if self.walkers is not None and walking.any():
                     allowed = np.where(walking[:, None], self._walker_moves(obs, safe, gaps), allowed)
                 if self.standing is not None and not walking.all():
