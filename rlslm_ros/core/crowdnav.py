@@ -47,7 +47,7 @@ build the suites from this module instead of from files.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 
 import numpy as np
 
@@ -134,6 +134,34 @@ def _scenario(name: str, robot_start: tuple[float, float], robot_goal: tuple[flo
                     crowd=crowd).validate(f"crowdnav {name}", task)
 
 
+def _too_close(x: float, y: float, others: Iterable[tuple[float, float, float]], radius_m: float,
+               gap_m: float) -> bool:
+    """CrowdNav's placement test: whether a disc of ``radius_m`` at (x, y) (m) comes within ``gap_m``
+    of any disc (x, y, radius) of ``others`` (a strict "<", as in crowd_sim.py)."""
+    return any(math.hypot(x - ox, y - oy) < radius_m + r + gap_m for ox, oy, r in others)
+
+
+def _cases(kind: str, n: int, seed: int, humans: int, robot_start: tuple[float, float],
+           robot_goal: tuple[float, float], robot_radius_m: float, human_radius_m: float, crowd: CrowdParams,
+           task: TaskParams,
+           place: Callable[[np.random.RandomState, list[tuple[float, ...]]], tuple[float, float, float, float]],
+           ) -> list[Scenario]:
+    """``n`` cases ``crowdnav_<kind>_000..``: case i draws from ``RandomState(seed * 1000 + i)``, and
+    ``place(rs, placed)`` gives each human's (x, y, goal x, goal y) given the agents placed so far,
+    each (x, y, goal x, goal y, radius), the robot first."""
+    out = []
+    for i in range(n):
+        case_seed = seed * SEED_STRIDE + i
+        rs = np.random.RandomState(case_seed)
+        placed: list[tuple[float, ...]] = [(*robot_start, *robot_goal, float(robot_radius_m))]
+        for _ in range(humans):
+            placed.append((*place(rs, placed), float(human_radius_m)))
+        out.append(_scenario(f"crowdnav_{kind}_{i:03d}", robot_start, robot_goal,
+                             [(px, py, gx, gy) for px, py, gx, gy, _ in placed[1:]], crowd,
+                             f"CrowdNav {kind} crossing, {humans} humans, case seed {case_seed}", task))
+    return out
+
+
 def crowdnav_circle(n: int, seed: int = 0, humans: int = CROWDNAV_HUMANS, radius_m: float = CROWDNAV_CIRCLE_RADIUS_M,
                     human_radius_m: float = CROWDNAV_RADIUS_M, robot_radius_m: float = CROWDNAV_RADIUS_M,
                     v_pref_mps: float = CROWDNAV_V_PREF_MPS, discomfort_m: float = CROWDNAV_DISCOMFORT_M,
@@ -152,28 +180,21 @@ def crowdnav_circle(n: int, seed: int = 0, humans: int = CROWDNAV_HUMANS, radius
     """
     _check(n, seed, humans)
     robot_start, robot_goal = (0.0, -float(radius_m)), (0.0, float(radius_m))
-    crowd = crowdnav_crowd(human_radius_m, v_pref_mps, robot_radius_m)
-    out = []
-    for i in range(n):
-        rs = np.random.RandomState(seed * SEED_STRIDE + i)
-        # every placed agent as (x, y, goal x, goal y, radius); the robot first
-        placed = [(*robot_start, *robot_goal, float(robot_radius_m))]
-        for _ in range(humans):
-            while True:
-                angle = rs.random_sample() * math.pi * 2.0
-                px_noise = (rs.random_sample() - 0.5) * v_pref_mps
-                py_noise = (rs.random_sample() - 0.5) * v_pref_mps
-                px = radius_m * math.cos(angle) + px_noise
-                py = radius_m * math.sin(angle) + py_noise
-                if not any(math.hypot(px - ax, py - ay) < human_radius_m + ar + discomfort_m
-                           or math.hypot(px - gx, py - gy) < human_radius_m + ar + discomfort_m
-                           for ax, ay, gx, gy, ar in placed):
-                    break
-            placed.append((px, py, -px, -py, float(human_radius_m)))
-        out.append(_scenario(f"crowdnav_circle_{i:03d}", robot_start, robot_goal, [p[:4] for p in placed[1:]],
-                             crowd, f"CrowdNav circle crossing, {humans} humans, case seed {seed * SEED_STRIDE + i}",
-                             task))
-    return out
+
+    def place(rs: np.random.RandomState, placed: list[tuple[float, ...]]) -> tuple[float, float, float, float]:
+        while True:
+            angle = rs.random_sample() * math.pi * 2.0
+            px_noise = (rs.random_sample() - 0.5) * v_pref_mps
+            py_noise = (rs.random_sample() - 0.5) * v_pref_mps
+            px = radius_m * math.cos(angle) + px_noise
+            py = radius_m * math.sin(angle) + py_noise
+            # clear of every placed agent's start and goal
+            ends = [(ax, ay, ar) for ax, ay, _, _, ar in placed] + [(gx, gy, ar) for _, _, gx, gy, ar in placed]
+            if not _too_close(px, py, ends, human_radius_m, discomfort_m):
+                return px, py, -px, -py
+
+    return _cases("circle", n, seed, humans, robot_start, robot_goal, robot_radius_m, human_radius_m,
+                  crowdnav_crowd(human_radius_m, v_pref_mps, robot_radius_m), task, place)
 
 
 def crowdnav_square(n: int, seed: int = 0, humans: int = CROWDNAV_HUMANS, width_m: float = CROWDNAV_SQUARE_WIDTH_M,
@@ -196,34 +217,25 @@ def crowdnav_square(n: int, seed: int = 0, humans: int = CROWDNAV_HUMANS, width_
     """
     _check(n, seed, humans)
     robot_start, robot_goal = (0.0, -float(robot_circle_radius_m)), (0.0, float(robot_circle_radius_m))
-    crowd = crowdnav_crowd(human_radius_m, v_pref_mps, robot_radius_m)
-    out = []
-    for i in range(n):
-        rs = np.random.RandomState(seed * SEED_STRIDE + i)
-        placed = [(*robot_start, *robot_goal, float(robot_radius_m))]
-        for _ in range(humans):
-            sign = -1.0 if rs.random_sample() > 0.5 else 1.0
-            while True:
-                px = rs.random_sample() * width_m * 0.5 * sign
-                py = (rs.random_sample() - 0.5) * width_m
-                near_start = any(math.hypot(px - ax, py - ay) < human_radius_m + ar + discomfort_m
-                                 for ax, ay, _gx, _gy, ar in placed)
-                # not in CrowdNav: keep the robot's goal free (module docstring)
-                near_robot_goal = math.hypot(px - robot_goal[0], py - robot_goal[1]) < (
-                    human_radius_m + robot_radius_m + discomfort_m)
-                if not (near_start or near_robot_goal):
-                    break
-            while True:
-                gx = rs.random_sample() * width_m * 0.5 * -sign
-                gy = (rs.random_sample() - 0.5) * width_m
-                if not any(math.hypot(gx - agx, gy - agy) < human_radius_m + ar + discomfort_m
-                           for _ax, _ay, agx, agy, ar in placed):
-                    break
-            placed.append((px, py, gx, gy, float(human_radius_m)))
-        out.append(_scenario(f"crowdnav_square_{i:03d}", robot_start, robot_goal, [p[:4] for p in placed[1:]],
-                             crowd, f"CrowdNav square crossing, {humans} humans, case seed {seed * SEED_STRIDE + i}",
-                             task))
-    return out
+
+    def place(rs: np.random.RandomState, placed: list[tuple[float, ...]]) -> tuple[float, float, float, float]:
+        sign = -1.0 if rs.random_sample() > 0.5 else 1.0
+        # not in CrowdNav: keep the robot's goal free (module docstring)
+        starts = [(ax, ay, ar) for ax, ay, _, _, ar in placed] + [(*robot_goal, float(robot_radius_m))]
+        while True:
+            px = rs.random_sample() * width_m * 0.5 * sign
+            py = (rs.random_sample() - 0.5) * width_m
+            if not _too_close(px, py, starts, human_radius_m, discomfort_m):
+                break
+        goals = [(gx, gy, ar) for _, _, gx, gy, ar in placed]
+        while True:
+            gx = rs.random_sample() * width_m * 0.5 * -sign
+            gy = (rs.random_sample() - 0.5) * width_m
+            if not _too_close(gx, gy, goals, human_radius_m, discomfort_m):
+                return px, py, gx, gy
+
+    return _cases("square", n, seed, humans, robot_start, robot_goal, robot_radius_m, human_radius_m,
+                  crowdnav_crowd(human_radius_m, v_pref_mps, robot_radius_m), task, place)
 
 
 CROWDNAV_SUITES: dict[str, Callable[..., list[Scenario]]] = {
