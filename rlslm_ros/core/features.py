@@ -368,9 +368,7 @@ def moving_clearances_m(agent_xy: np.ndarray, moves: np.ndarray, persons: np.nda
     p0 = people[None, :, :2] - agent_xy  # relative start, (1, k, 2)
     # relative displacement of each person as seen from the agent over the move
     rel = people[None, :, 3:5] * duration_s - moves[:, None, :]  # (n, k, 2)
-    denom = np.sum(rel * rel, axis=-1)
-    t = np.clip(np.divide(-np.sum(p0 * rel, axis=-1), denom, out=np.zeros_like(denom), where=denom > 0), 0.0, 1.0)
-    return np.linalg.norm(p0 + t[..., None] * rel, axis=-1).min(axis=1)
+    return _segment_gaps_m(p0, rel).min(axis=1)
 
 
 @dataclass(frozen=True)
