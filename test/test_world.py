@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 from PIL import Image
 
 from rlslm_ros.core.world import (
+    GEODESIC_SLACK_M,
     MAX_MAP_CELLS,
     OCCUPIED,
     UNKNOWN,
@@ -215,6 +216,43 @@ def test_geodesic_is_one_lipschitz_and_never_below_the_straight_line(x, y, dx, d
     if np.isfinite(da) and np.isfinite(db):
         assert abs(float(da) - float(db)) <= math.hypot(dx, dy) + 0.02  # interpolation, a fraction of a cell
         assert float(da) >= float(np.linalg.norm(a - field.goal_xy)) - 1e-9
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.floats(-1.0, 11.0), st.floats(-1.0, 6.0))
+def test_geodesic_queries_interpolate_the_marched_grid(x, y):
+    # independent reference: scipy's bilinear interpolation of the marched grid at the point's
+    # continuous index (inf off the grid or next to an unreachable block), then the straight-line floor
+    from scipy.interpolate import RegularGridInterpolator
+
+    field = _desk_field()
+    ox, oy, c, s, res, offset = field.index_affine()
+    u = (c * (x - ox) + s * (y - oy)) / res + offset
+    v = (-s * (x - ox) + c * (y - oy)) / res + offset
+    h, w = field.grid.shape
+    straight = math.hypot(x - field.goal_xy[0], y - field.goal_xy[1])
+    if 0 <= u <= w - 1 and 0 <= v <= h - 1:
+        j0, i0 = min(int(v), h - 2), min(int(u), w - 2)
+        block = field.grid[j0:j0 + 2, i0:i0 + 2]
+        marched = (float(RegularGridInterpolator((np.arange(h), np.arange(w)), field.grid)([v, u])[0])
+                   if np.all(np.isfinite(block)) else math.inf)
+    else:
+        marched = math.inf
+    expected = max(straight, marched - GEODESIC_SLACK_M) if math.isfinite(marched) else math.inf
+    got = field.distance_m(np.array([[x, y]]))
+    assert got.shape == (1,)
+    assert float(got[0]) == pytest.approx(expected, abs=1e-9) if math.isfinite(expected) else math.isinf(got[0])
+    # the descent direction: central differences of D over half a map cell, as a unit vector
+    eps = 0.5 * field.map.resolution_m
+    with np.errstate(invalid="ignore"):  # inf - inf beside unreachable blocks
+        grad = np.array([float(field.distance_m(np.array([x + eps, y])) - field.distance_m(np.array([x - eps, y]))),
+                         float(field.distance_m(np.array([x, y + eps])) - field.distance_m(np.array([x, y - eps])))])
+    direction = field.descent_direction(np.array([x, y]))
+    if np.all(np.isfinite(grad)) and np.linalg.norm(grad) > 0:
+        np.testing.assert_allclose(direction, -grad / np.linalg.norm(grad), atol=1e-12)
+    else:
+        to_goal = field.goal_xy - [x, y]
+        np.testing.assert_allclose(direction, to_goal / np.linalg.norm(to_goal), atol=1e-12)
 
 
 _FIELD = {}

@@ -34,10 +34,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any, NamedTuple
 
 import numpy as np
 from gymnasium import spaces
+from numba import njit
 
 from rlslm_ros.core.params import SLMParams, TaskParams
 from rlslm_ros.core.slm import pair_influence
@@ -365,10 +367,27 @@ def moving_clearances_m(agent_xy: np.ndarray, moves: np.ndarray, persons: np.nda
     people = np.asarray(persons, dtype=np.float64)
     if not len(people):
         return np.full(len(moves), np.inf)
-    p0 = people[None, :, :2] - agent_xy  # relative start, (1, k, 2)
-    # relative displacement of each person as seen from the agent over the move
-    rel = people[None, :, 3:5] * duration_s - moves[:, None, :]  # (n, k, 2)
-    return _segment_gaps_m(p0, rel).min(axis=1)
+    agent = np.asarray(agent_xy, dtype=np.float64).reshape(2)
+    out = np.empty(len(moves))
+    _moving_clearances(float(agent[0]), float(agent[1]), np.ascontiguousarray(people[:, :2]),
+                       np.ascontiguousarray(people[:, 3:5]), float(duration_s),
+                       np.ascontiguousarray(moves, dtype=np.float64), out)
+    return out
+
+
+@njit(cache=True)
+def _moving_clearances(ax: float, ay: float, pos: np.ndarray, vel: np.ndarray, duration_s: float,
+                       moves: np.ndarray, out: np.ndarray) -> None:
+    """:func:`moving_clearances_m`: per move j, the smallest :func:`_segment_gap_m` over the persons
+    of the start offset ``pos - agent`` changing by ``vel duration - move_j`` (the person's
+    displacement as seen from the agent)."""
+    for j in range(moves.shape[0]):
+        best = np.inf
+        for i in range(pos.shape[0]):
+            gap = _segment_gap_m(pos[i, 0] - ax, pos[i, 1] - ay, vel[i, 0] * duration_s - moves[j, 0],
+                                 vel[i, 1] * duration_s - moves[j, 1])
+            best = min(best, gap)
+        out[j] = best
 
 
 @dataclass(frozen=True)
@@ -435,6 +454,10 @@ class GeneralistObservation:
         return len(self.probe_distances_m)
 
     def _offsets(self) -> dict[str, slice]:
+        return self._offset_table
+
+    @cached_property
+    def _offset_table(self) -> dict[str, slice]:
         n, k = self.task.n_headings, self.n_probes
         sizes = [("progress", n), ("discomfort", n * k), ("ray", n), ("full_clearance", n), ("half_clearance", n),
                  ("stay_clearance", 1), ("scalars", 4), ("persons", self.nearest_persons * self.PERSON_FEATURES)]
@@ -520,8 +543,7 @@ class GeneralistObservation:
         goal = np.asarray(goal_xy, dtype=np.float64)
         people = _as_moving(persons)
         g, residual, offset = self.reference(agent, goal, geodesic)
-        yaws = 2 * math.pi * (g + np.arange(n)) / n
-        unit = np.stack([np.cos(yaws), np.sin(yaws)], axis=1)  # (n, 2)
+        yaws, unit, moves = self._headings(g)
         l_m = task.step_length_m
         ends = np.vstack([agent, agent + l_m * unit])
         if geodesic is None:
@@ -544,7 +566,6 @@ class GeneralistObservation:
             ray = np.ones(n)
         else:
             ray = world.ray_free_m(agent, yaws, task.robot_radius_m, self.ray_max_m) / self.ray_max_m
-        moves = np.vstack([l_m * unit, 0.5 * l_m * unit, np.zeros((1, 2))])
         clear = np.minimum(moving_clearances_m(agent, moves, people, step_time_s) / CLEARANCE_SCALE_M, 1.0)
         d0 = float(dists[0])
         scalars = [min(d0 / self.distance_scale_m, 1.0) if math.isfinite(d0) else 1.0,
@@ -562,6 +583,25 @@ class GeneralistObservation:
                 listed[: len(order), 4] = 1.0
         obs = np.concatenate([np.clip(progress, -1.0, 1.0), disc.ravel(), ray, clear, scalars, listed.ravel()])
         return obs.astype(np.float32)
+
+    def _headings(self, g: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For reference heading g: the yaws (rad) of the relative headings (n,), their unit vectors
+        (n, 2) and the actions' displacements (m) in the world frame (2n + 1, 2); read-only, made
+        once per g."""
+        table = self._heading_table
+        if g not in table:
+            n, l_m = self.task.n_headings, self.task.step_length_m
+            yaws = 2 * math.pi * (g + np.arange(n)) / n
+            unit = np.stack([np.cos(yaws), np.sin(yaws)], axis=1)
+            moves = np.vstack([l_m * unit, 0.5 * l_m * unit, np.zeros((1, 2))])
+            for arr in (yaws, unit, moves):
+                arr.setflags(write=False)
+            table[g] = (yaws, unit, moves)
+        return table[g]
+
+    @cached_property
+    def _heading_table(self) -> dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        return {}
 
     def clearances_m(self, obs: np.ndarray) -> np.ndarray:
         """Each action's person clearance (m) as the observation holds it (capped at the scale), (..., 2n + 1)."""
@@ -659,11 +699,17 @@ class GeneralistObservation:
 
     def moves_m(self) -> np.ndarray:
         """Each action's displacement (m) in the observation's reference frame (heading 0 along
-        +x), shape (2n + 1, 2): the full steps, the half steps, the stay."""
+        +x), shape (2n + 1, 2): the full steps, the half steps, the stay (read-only)."""
+        return self._move_table
+
+    @cached_property
+    def _move_table(self) -> np.ndarray:
         n, l_m = self.task.n_headings, self.task.step_length_m
         yaw = 2 * math.pi * np.arange(n) / n
         unit = np.stack([np.cos(yaw), np.sin(yaw)], axis=1)
-        return np.vstack([l_m * unit, 0.5 * l_m * unit, np.zeros((1, 2))])
+        moves = np.vstack([l_m * unit, 0.5 * l_m * unit, np.zeros((1, 2))])
+        moves.setflags(write=False)
+        return moves
 
     def recoverable_mask(self, obs: np.ndarray, intimate_m: float = SHIELD_M,
                          gaps: WalkerGaps | None = None) -> np.ndarray:
@@ -677,8 +723,9 @@ class GeneralistObservation:
         :param gaps: :meth:`walker_gaps_m` of ``obs``, when already at hand
         """
         g = gaps if gaps is not None else self.walker_gaps_m(obs, hold_steps=1)
-        clear = np.all(np.where(g.present[..., None, None, :], g.once >= intimate_m, True), axis=-1)  # (..., A, B)
-        return np.any(clear, axis=-1)
+        need = np.full(g.speed.shape, float(intimate_m))
+        # a next move clears everyone iff its smallest room (a gap less the distance) is >= 0
+        return _best_worst_room(g._replace(held=g.once), need, need, self.person_range_m) >= 0.0
 
     def walker_gaps_m(self, obs: np.ndarray, hold_steps: int = 3) -> WalkerGaps:
         """The closest approaches (m) to each listed person, the persons walking on at their
@@ -692,12 +739,19 @@ class GeneralistObservation:
             raise ValueError(f"hold_steps must be an integer >= 1, got {hold_steps!r}")
         present, pos, vel = self.listed_persons(np.asarray(obs, dtype=np.float64))
         moves = self.moves_m()
-        first = _segment_gaps_m(pos[..., None, :, :], self.task.step_time_s * vel[..., None, :, :]
-                                - moves[:, None, :])  # (..., A, k)
-        start, step = self._after_first_move(pos, vel)
-        once = _segment_gaps_m(start, step)  # (..., A, B, k)
-        held = once if hold_steps == 1 else _segment_gaps_m(start, int(hold_steps) * step)
-        return WalkerGaps(present, np.linalg.norm(vel, axis=-1), first, once, held)
+        lead = pos.shape[:-2]
+        k = pos.shape[-2]
+        a = len(moves)
+        first = np.empty((math.prod(lead), a, k))
+        once = np.empty((math.prod(lead), a, a, k))
+        held = once if hold_steps == 1 else np.empty_like(once)
+        _lookahead_gaps(np.ascontiguousarray(pos.reshape(-1, k, 2)), np.ascontiguousarray(vel.reshape(-1, k, 2)),
+                        moves, float(self.task.step_time_s), float(int(hold_steps)), first, once, held,
+                        hold_steps != 1)
+        once = once.reshape(lead + (a, a, k))
+        held = once if hold_steps == 1 else held.reshape(lead + (a, a, k))
+        speed = np.sqrt(vel[..., 0] * vel[..., 0] + vel[..., 1] * vel[..., 1])
+        return WalkerGaps(present, speed, first.reshape(lead + (a, k)), once, held)
 
     def walker_slack_m(self, obs: np.ndarray, intimate_m: float = SHIELD_M, margin_s: float = 0.0,
                        hold_steps: int = 3, hold_margin_s: float = 0.0,
@@ -729,18 +783,7 @@ class GeneralistObservation:
         held_need = need + hold_margin_s * g.speed
         room = self.person_range_m
         first_slack = np.min(np.where(g.present[..., None, :], g.first - need[..., None, :], room), axis=-1)
-        worst = np.minimum(g.once - need[..., None, None, :], g.held - held_need[..., None, None, :])
-        worst = np.min(np.where(g.present[..., None, None, :], worst, room), axis=-1)
-        return first_slack, worst.max(axis=-1)
-
-    def _after_first_move(self, pos: np.ndarray, vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Each listed person relative to the robot after first move a, (..., A, 1, k, 2), and their
-        relative displacement over a step of next move b, (..., 1, B, k, 2)."""
-        t = self.task.step_time_s
-        moves = self.moves_m()  # (A, 2)
-        walk = t * vel[..., None, None, :, :]
-        start = pos[..., None, None, :, :] + walk - moves[:, None, None, :]
-        return start, walk - moves[None, :, None, :]
+        return first_slack, _best_worst_room(g, need, held_need, room)
 
     def similarity(self, spread_m: float = 0.25) -> np.ndarray:
         """How alike two actions' moves are, ``exp(-|d_a - d_b|^2 / (2 spread^2))``, shape (2n + 1, 2n + 1)."""
@@ -749,14 +792,72 @@ class GeneralistObservation:
         return np.exp(-np.sum(diff * diff, axis=-1) / (2.0 * spread_m**2))
 
 
-def _segment_gaps_m(start: np.ndarray, delta: np.ndarray) -> np.ndarray:
-    """Smallest norm of ``start + s * delta`` over s in [0, 1]: the closest approach (m) of two
-    points moving at constant velocity, given their offset at the start and its change (..., 2)."""
-    sx, sy, dx, dy = start[..., 0], start[..., 1], delta[..., 0], delta[..., 1]
+@njit(cache=True, inline="always")
+def _segment_gap_m(sx: float, sy: float, dx: float, dy: float) -> float:
+    """Smallest norm of ``(sx, sy) + s (dx, dy)`` over s in [0, 1]: the closest approach (m) of
+    two points moving at constant velocity, given their offset at the start and its change."""
     dd = dx * dx + dy * dy
-    s = np.clip(-(sx * dx + sy * dy) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)  # dd = 0: s = 0
-    ex, ey = sx + s * dx, sy + s * dy
-    return np.sqrt(ex * ex + ey * ey)
+    s = -(sx * dx + sy * dy) / (dd if dd > 0 else 1.0)
+    s = min(max(s, 0.0), 1.0)
+    ex = sx + s * dx
+    ey = sy + s * dy
+    return math.sqrt(ex * ex + ey * ey)
+
+
+@njit(cache=True)
+def _lookahead_gaps(pos: np.ndarray, vel: np.ndarray, moves: np.ndarray, step_time_s: float, hold_steps: float,
+                    first: np.ndarray, once: np.ndarray, held: np.ndarray, separate: bool) -> None:
+    """Fill ``first`` (N, A, k), ``once`` and ``held`` (N, A, B, k) of
+    :meth:`GeneralistObservation.walker_gaps_m` from the listed persons' positions and velocities
+    (N, k, 2) and the moves (A, 2): during move a the offset ``pos`` changes by ``t vel - move_a``;
+    after it a person is at ``pos + t vel - move_a``, and over next move b the offset changes by
+    ``t vel - move_b``, or ``hold_steps`` times that when held (filled only when ``separate``)."""
+    n_obs, k = pos.shape[0], pos.shape[1]
+    n_moves = moves.shape[0]
+    for n in range(n_obs):
+        for j in range(k):
+            wx = step_time_s * vel[n, j, 0]
+            wy = step_time_s * vel[n, j, 1]
+            for a in range(n_moves):
+                first[n, a, j] = _segment_gap_m(pos[n, j, 0], pos[n, j, 1], wx - moves[a, 0], wy - moves[a, 1])
+                sx = pos[n, j, 0] + wx - moves[a, 0]
+                sy = pos[n, j, 1] + wy - moves[a, 1]
+                for b in range(n_moves):
+                    dx = wx - moves[b, 0]
+                    dy = wy - moves[b, 1]
+                    once[n, a, b, j] = _segment_gap_m(sx, sy, dx, dy)
+                    if separate:
+                        held[n, a, b, j] = _segment_gap_m(sx, sy, hold_steps * dx, hold_steps * dy)
+
+
+@njit(cache=True)
+def _worst_room(once: np.ndarray, held: np.ndarray, present: np.ndarray, need: np.ndarray, held_need: np.ndarray,
+                room: float, out: np.ndarray) -> None:
+    for n in range(once.shape[0]):
+        for a in range(once.shape[1]):
+            best = -np.inf
+            for b in range(once.shape[2]):
+                worst = room
+                for j in range(once.shape[3]):
+                    if present[n, j]:
+                        worst = min(worst, once[n, a, b, j] - need[n, j], held[n, a, b, j] - held_need[n, j])
+                best = max(best, worst)
+            out[n, a] = best
+
+
+def _best_worst_room(g: WalkerGaps, need: np.ndarray, held_need: np.ndarray, room: float) -> np.ndarray:
+    """For each action a, the best next move's smallest room over the present persons: max over b
+    of min over j of ``min(once - need_j, held - held_need_j)`` (``room`` when nobody is listed),
+    shape (..., A)."""
+    lead, (a, b, k) = g.once.shape[:-3], g.once.shape[-3:]
+    out = np.empty((math.prod(lead), a))
+    flat = (-1, a, b, k)
+    def rows(x: np.ndarray, dtype: Any = None) -> np.ndarray:
+        return np.ascontiguousarray(np.reshape(x, (-1, k)), dtype=dtype)
+
+    _worst_room(np.ascontiguousarray(g.once.reshape(flat)), np.ascontiguousarray(g.held.reshape(flat)),
+                rows(g.present), rows(need, np.float64), rows(held_need, np.float64), float(room), out)
+    return out.reshape(lead + (a,))
 
 
 def _as_moving(persons: Any) -> np.ndarray:

@@ -118,6 +118,11 @@ class SB3Policy(Policy):
         return action
 
 
+# the model environment's persons: as they stand, or walking on at their velocities
+_STANDING = CrowdParams()
+_WALKING_ON = CrowdParams(model="constant_velocity")
+
+
 class StepPolicy:
     """What the nodes call: the next move from the robot, the goal, the persons and the map.
 
@@ -159,8 +164,7 @@ class StepPolicy:
         return getattr(local, role)
 
     def _scenario(self, start: tuple[float, float], goal: tuple[float, float], persons: tuple[Person, ...]) -> Scenario:
-        moving = any(p.is_moving for p in persons)
-        crowd = CrowdParams(model="constant_velocity") if moving else CrowdParams()
+        crowd = _WALKING_ON if any(p.is_moving for p in persons) else _STANDING
         return Scenario("state", start, goal, persons, static_map=self.world, crowd=crowd)
 
     def model_env(self, robot_xy: Any, goal_xy: Any, persons: Any, sigma: float,
@@ -182,12 +186,12 @@ class StepPolicy:
         goal = np.asarray(goal_xy, dtype=np.float64).reshape(2)
         rows = np.asarray(persons, dtype=np.float64)
         rows = rows.reshape(len(rows), -1) if rows.size else np.zeros((0, 3))
-        people = tuple(Person(float(r[0]), float(r[1]), float(r[2]), *(float(v) for v in r[3:5])) for r in rows)
+        people = tuple(Person(*r[:5]) for r in rows.tolist())
         state = self._scenario((float(robot[0]), float(robot[1])), (float(goal[0]), float(goal[1])), people)
         env, policy = self._thread_state(state, role)
         obs, _ = env.reset(options={"scenario": state, "sigma": float(sigma)})
-        same_goal = role == "step" and getattr(self._local, "goal", None) is not None and bool(
-            np.allclose(self._local.goal, goal, rtol=0.0, atol=1e-6))
+        last_goal = getattr(self._local, "goal", None)
+        same_goal = role == "step" and last_goal is not None and float(np.max(np.abs(last_goal - goal))) <= 1e-6
         if same_goal:
             policy.resume(env)
         else:

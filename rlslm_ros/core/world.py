@@ -672,30 +672,6 @@ def _signed_clearance(blocked: np.ndarray, res: float) -> tuple[np.ndarray, tupl
     return out, nearest
 
 
-def _bilinear(grid: np.ndarray, u: np.ndarray, v: np.ndarray, outside: float | None, res: float) -> np.ndarray:
-    """Bilinear interpolation of ``grid`` at continuous (column u, row v) indices.
-
-    Outside the grid: ``outside`` if given, else the edge value minus the distance beyond the edge
-    (the padded clearance grid's outside is blocked, ever deeper).
-    """
-    h, w = grid.shape
-    uc = np.clip(u, 0.0, w - 1.0)
-    vc = np.clip(v, 0.0, h - 1.0)
-    i0 = np.minimum(np.floor(uc).astype(np.int64), w - 2) if w > 1 else np.zeros(uc.shape, np.int64)
-    j0 = np.minimum(np.floor(vc).astype(np.int64), h - 2) if h > 1 else np.zeros(vc.shape, np.int64)
-    fx = uc - i0
-    fy = vc - j0
-    i1 = np.minimum(i0 + 1, w - 1)
-    j1 = np.minimum(j0 + 1, h - 1)
-    with np.errstate(invalid="ignore"):
-        value = ((1 - fx) * (1 - fy) * grid[j0, i0] + fx * (1 - fy) * grid[j0, i1]
-                 + (1 - fx) * fy * grid[j1, i0] + fx * fy * grid[j1, i1])
-    beyond = np.hypot(u - uc, v - vc) * res
-    if outside is not None:
-        return np.where(beyond > 0, outside, value)
-    return value - beyond
-
-
 # --- compiled queries -----------------------------------------------------------------------------
 
 @njit(cache=True, inline="always")
@@ -837,16 +813,23 @@ class GeodesicField:
         c, s = self.map._rotation
         return (self.map.origin_xy_m[0], self.map.origin_xy_m[1], c, s, self.grid_resolution_m, self.grid_offset)
 
+    def _affine(self) -> tuple[float, float, float, float, float, float, float, float]:
+        """(goal x, goal y) and :meth:`index_affine`, the compiled queries' arguments."""
+        cached = getattr(self, "_affine_args", None)
+        if cached is None:
+            cached = (float(self.goal_xy[0]), float(self.goal_xy[1]), *(float(v) for v in self.index_affine()))
+            self._affine_args = cached
+        return cached
+
     def distance_m(self, xy_m: Any) -> np.ndarray:
         """D (m) at points, shape (..., 2); inf where no path reaches the goal."""
         xy = np.asarray(xy_m, dtype=np.float64)
-        straight = np.hypot(xy[..., 0] - self.goal_xy[0], xy[..., 1] - self.goal_xy[1])
         if self.grid is None:
-            return straight
-        assert self.map is not None
-        idx = self.map.to_local(xy) / self.grid_resolution_m + self.grid_offset
-        marched = _bilinear(self.grid, idx[..., 0], idx[..., 1], outside=np.inf, res=self.grid_resolution_m)
-        return np.where(np.isfinite(marched), np.maximum(straight, marched - GEODESIC_SLACK_M), np.inf)
+            return np.hypot(xy[..., 0] - self.goal_xy[0], xy[..., 1] - self.goal_xy[1])
+        flat = np.ascontiguousarray(xy.reshape(-1, 2))
+        out = np.empty(len(flat))
+        _geodesic_distances(flat, out, self.grid, *self._affine())
+        return out.reshape(xy.shape[:-1])
 
     def reachable(self, xy_m: Any) -> np.ndarray:
         """Whether a path reaches the goal from each point."""
@@ -856,21 +839,69 @@ class GeodesicField:
         """Unit vectors along which D falls fastest at each point, shape (..., 2) (toward the goal
         where it is in the straight line's regime; zero at the goal)."""
         xy = np.asarray(xy_m, dtype=np.float64)
-        to_goal = self.goal_xy - xy
-        norm = np.linalg.norm(to_goal, axis=-1, keepdims=True)
-        straight = np.divide(to_goal, norm, out=np.zeros_like(to_goal), where=norm > 0)
         if self.grid is None:
-            return straight
+            to_goal = self.goal_xy - xy
+            norm = np.linalg.norm(to_goal, axis=-1, keepdims=True)
+            return np.divide(to_goal, norm, out=np.zeros_like(to_goal), where=norm > 0)
         assert self.map is not None
-        h = 0.5 * self.map.resolution_m
-        with np.errstate(invalid="ignore"):  # inf - inf next to unreachable cells: not finite, handled below
-            dx = self.distance_m(xy + [h, 0.0]) - self.distance_m(xy - [h, 0.0])
-            dy = self.distance_m(xy + [0.0, h]) - self.distance_m(xy - [0.0, h])
-        grad = np.stack([dx, dy], axis=-1)
-        ok = np.all(np.isfinite(grad), axis=-1, keepdims=True)
-        gnorm = np.linalg.norm(np.where(ok, grad, 0.0), axis=-1, keepdims=True)
-        descent = np.divide(-np.where(ok, grad, 0.0), gnorm, out=np.zeros_like(grad), where=gnorm > 0)
-        return np.where(ok & (gnorm > 0), descent, straight)
+        flat = np.ascontiguousarray(xy.reshape(-1, 2))
+        out = np.empty_like(flat)
+        _geodesic_descents(flat, out, 0.5 * self.map.resolution_m, self.grid, *self._affine())
+        return out.reshape(xy.shape)
+
+
+@njit(cache=True, inline="always")
+def _geodesic_at(x: float, y: float, grid: np.ndarray, gx: float, gy: float, ox: float, oy: float, c: float,
+                 s: float, res: float, offset: float) -> float:
+    """:meth:`GeodesicField.distance_m` of one point (m): the marched D interpolated bilinearly
+    (inf off the grid or next to unreachable blocks), at least the straight line."""
+    straight = np.hypot(x - gx, y - gy)
+    dx0 = x - ox
+    dy0 = y - oy
+    u = (c * dx0 + s * dy0) / res + offset
+    v = (-s * dx0 + c * dy0) / res + offset
+    h, w = grid.shape
+    if not (0.0 <= u <= w - 1.0 and 0.0 <= v <= h - 1.0):  # off the grid, or not a number
+        return np.inf
+    i0 = min(int(math.floor(u)), w - 2)
+    j0 = min(int(math.floor(v)), h - 2)
+    fx = u - i0
+    fy = v - j0
+    marched = ((1 - fx) * (1 - fy) * grid[j0, i0] + fx * (1 - fy) * grid[j0, i0 + 1]
+               + (1 - fx) * fy * grid[j0 + 1, i0] + fx * fy * grid[j0 + 1, i0 + 1])
+    if not math.isfinite(marched):
+        return np.inf
+    return max(straight, marched - GEODESIC_SLACK_M)
+
+
+@njit(cache=True)
+def _geodesic_distances(xy: np.ndarray, out: np.ndarray, grid: np.ndarray, gx: float, gy: float, ox: float,
+                        oy: float, c: float, s: float, res: float, offset: float) -> None:
+    for k in range(xy.shape[0]):
+        out[k] = _geodesic_at(xy[k, 0], xy[k, 1], grid, gx, gy, ox, oy, c, s, res, offset)
+
+
+@njit(cache=True)
+def _geodesic_descents(xy: np.ndarray, out: np.ndarray, h: float, grid: np.ndarray, gx: float, gy: float,
+                       ox: float, oy: float, c: float, s: float, res: float, offset: float) -> None:
+    """Central differences of D over +-h (m) per point, normalised and negated; the unit vector
+    to the goal where a difference is not finite or vanishes (zero at the goal)."""
+    for k in range(xy.shape[0]):
+        x, y = xy[k, 0], xy[k, 1]
+        dx = (_geodesic_at(x + h, y, grid, gx, gy, ox, oy, c, s, res, offset)
+              - _geodesic_at(x - h, y, grid, gx, gy, ox, oy, c, s, res, offset))
+        dy = (_geodesic_at(x, y + h, grid, gx, gy, ox, oy, c, s, res, offset)
+              - _geodesic_at(x, y - h, grid, gx, gy, ox, oy, c, s, res, offset))
+        gnorm = math.sqrt(dx * dx + dy * dy)
+        if math.isfinite(dx) and math.isfinite(dy) and gnorm > 0:
+            out[k, 0] = -dx / gnorm
+            out[k, 1] = -dy / gnorm
+            continue
+        tx = gx - x
+        ty = gy - y
+        norm = math.sqrt(tx * tx + ty * ty)
+        out[k, 0] = tx / norm if norm > 0 else 0.0
+        out[k, 1] = ty / norm if norm > 0 else 0.0
 
 
 def _fast_marching(static_map: StaticMap, goal_xy: np.ndarray, radius_m: float, factor: int = 1) -> np.ndarray:

@@ -82,7 +82,7 @@ import os
 import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -92,6 +92,8 @@ __all__ = [
     "CrowdParams",
     "Segment",
     "Crowd",
+    "CrowdObstacles",
+    "prepare_obstacles",
     "make_crowd",
     "min_distance_during",
     "load_pysocialforce",
@@ -321,6 +323,27 @@ def _edges(polygons: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray]:
     return starts[keep], vec[keep]
 
 
+class CrowdObstacles(NamedTuple):
+    """Obstacle polygons checked and prepared once, to share between crowds on the same map
+    (:func:`prepare_obstacles`)."""
+
+    polygons: tuple[np.ndarray, ...]
+    edge_start: np.ndarray  # (E, 2), m
+    edge_vec: np.ndarray  # (E, 2), m
+
+
+def prepare_obstacles(obstacles: Sequence[Any] | CrowdObstacles) -> CrowdObstacles:
+    """Polygons (each an (m, 2) vertex array, m >= 2, closed implicitly, the blocked side on each
+    edge's left) as a :class:`CrowdObstacles`; one given as such is returned as it is.
+
+    :raises ValueError: for a polygon that is not an (m, 2) array of finite vertices
+    """
+    if isinstance(obstacles, CrowdObstacles):
+        return obstacles
+    polygons = _normalise_polygons(obstacles)
+    return CrowdObstacles(polygons, *_edges(polygons))
+
+
 def min_distance_during(robot_from_xy: Any, robot_to_xy: Any, segment: Segment) -> np.ndarray:
     """Smallest distance between a linearly moving robot and each person over a segment.
 
@@ -373,7 +396,7 @@ class Crowd:
         persons: Any,
         goals: Any,
         params: CrowdParams,
-        obstacles: Sequence[Any] = (),
+        obstacles: Sequence[Any] | CrowdObstacles = (),
         seed: int = 0,
     ) -> None:
         if not isinstance(params, CrowdParams):
@@ -397,8 +420,7 @@ class Crowd:
             if np.any(np.isnan(goal_arr).any(axis=1) != np.isnan(goal_arr).all(axis=1)) or np.any(np.isinf(goal_arr)):
                 raise ValueError("goals: each row must be finite, or all NaN for no goal")
         self._params = params
-        self._polygons = _normalise_polygons(obstacles)
-        self._edge_start, self._edge_vec = _edges(self._polygons)
+        self._polygons, self._edge_start, self._edge_vec = prepare_obstacles(obstacles)
         self._pos = arr[:, 0:2].copy()
         self._yaw = arr[:, 2].copy()
         self._vel = arr[:, 3:5].copy()
@@ -745,7 +767,7 @@ def make_crowd(
     persons: Any,
     goals: Any,
     params: CrowdParams,
-    obstacles: Sequence[Any] = (),
+    obstacles: Sequence[Any] | CrowdObstacles = (),
     seed: int = 0,
 ) -> Crowd:
     """Build a crowd.
@@ -754,7 +776,7 @@ def make_crowd(
     :param goals: shape (k, 2) (m), a NaN row for a person without a goal; None: no goals
     :param params: the motion model and its constants
     :param obstacles: polygons, each an (m, 2) vertex array (m >= 2), closed implicitly, the
-        blocked side on each edge's left
+        blocked side on each edge's left; or them prepared by :func:`prepare_obstacles`
     :param seed: seed of ORCA's symmetry-breaking noise
     """
     return Crowd(persons, goals, params, obstacles, seed)
