@@ -4,10 +4,11 @@ the same run.
 
 A decision is what ``policy_node`` does per step: :meth:`rlslm_ros.core.policy.StepPolicy.next_step`
 (the model environment reset to the robot, the goal and the tracked persons; the observation with
-its map ray cast and SLM probes against the predicted persons; the actor; the shield). The persons
-move a little between calls, as tracks do. Its parts are timed alone too, the actor with the
-shield beside the actor with the one-step shield only (what the walker lookahead costs). The reference is the
-actor's forward pass alone (torch, one thread), so ``decision / actor`` compares across machines.
+its map ray cast and SLM probes against the predicted persons; the actor, evaluated by its numpy
+copy; the shield). The persons move a little between calls, as tracks do. Its parts are timed
+alone too, the actor with the shield beside the actor with the one-step shield only (what the
+walker lookahead costs). The reference is the actor's forward pass in torch (one thread), so
+``decision / torch actor`` compares across machines.
 
 The geodesic field is :class:`rlslm_ros.core.world.GeodesicField` for a new goal on the map (the
 clearance tables exist already, as in a node); its reference is scipy's exact Euclidean distance
@@ -102,17 +103,24 @@ def main() -> None:
     # the same model with the one-step shield only (no walker lookahead, no standing-person rules)
     one_step = copy.copy(policy)
     one_step.walkers, one_step.standing = None, None
+
+    def torch_probs(o: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            return policy.model.policy.get_distribution(torch.as_tensor(o[None])).distribution.probs.numpy()
+
     parts = {
         "observation": lambda i: layout.build(robot, goal, persons, 2.0, world, env.geodesic),
         "map ray cast": lambda i: world.ray_free_m(robot, np.linspace(0, 2 * np.pi, 20, endpoint=False), 0.3, 3.6),
-        "actor": lambda i: policy.action_probs(obs),
+        "torch actor": lambda i: torch_probs(obs),
+        "actor (numpy copy)": lambda i: policy.action_probs(obs),
         "actor + shield": lambda i: policy.act(obs),
         "actor + one-step shield": lambda i: one_step.act(obs),
     }
     timed = {name: percentiles_ms(fn, max(200, args.calls // 4)) for name, fn in parts.items()}
-    actor_p50 = timed["actor"][0]
+    actor_p50 = timed["torch actor"][0]
     print(f"decision (StepPolicy.next_step): p50 {decision[0]:.3f} ms, p99 {decision[1]:.3f} ms "
-          f"(target p50 <= {TARGET_DECISION_P50_MS:g} ms on a quiet core); {decision[0] / actor_p50:.1f}x the actor")
+          f"(target p50 <= {TARGET_DECISION_P50_MS:g} ms on a quiet core); "
+          f"{decision[0] / actor_p50:.1f}x the torch actor")
     for name, (p50, p99) in timed.items():
         print(f"  {name:>23}: p50 {p50:.3f} ms, p99 {p99:.3f} ms")
 

@@ -1,5 +1,6 @@
 """The bundled generalist on fixed scenes, end to end: arrives, keeps clear, passes behind."""
 
+import copy
 import dataclasses
 import json
 import math
@@ -13,7 +14,7 @@ from rlslm_ros.core.metrics import evaluate_path
 from rlslm_ros.core.model_files import GENERALIST_FORMAT, manifest_path
 from rlslm_ros.core.params import DEFAULT_SIGMA, TaskParams
 from rlslm_ros.core.people.motion import CrowdParams
-from rlslm_ros.core.random_scenes import EVAL_SEEDS
+from rlslm_ros.core.random_scenes import EVAL_SEEDS, random_scene
 from rlslm_ros.core.resources import DEFAULT_MODEL, default_scenario_path, resource_path
 from rlslm_ros.core.scenario import Person, Room, Scenario, load_scenario, load_scenarios
 from rlslm_ros.evaluation.suites import parse_suite
@@ -169,3 +170,16 @@ def test_rooms_with_endpoints_at_the_walls_all_succeed(policy, sigma):
     # sigma 0.5 and in 1 at sigma 2
     reasons = [run_scene(policy, scene, sigma)[0].reason for scene in parse_suite("near_walls:25").scenarios]
     assert reasons.count("goal") == len(reasons), reasons
+
+
+@pytest.mark.parametrize("seed,kind", [(EVAL_SEEDS.start + 130, "lobby"), (EVAL_SEEDS.start + 230, None)],
+                         ids=["lobby", "free_space"])
+def test_takes_the_detour_where_standing_people_hold_it_back(policy, seed, kind):
+    # Standing people block the way to the goal in these scenes: without the detour the robot
+    # searched in front of them for 265 steps in the lobby and 289 in free space.
+    scene = building_scene(seed, kind) if kind else random_scene(seed)
+    episode, _ = run_scene(policy, scene, 2.0)
+    assert episode.reason == "goal" and episode.steps <= 80, (episode.reason, episode.steps)
+    searching = copy.copy(policy)
+    searching.detour = None
+    assert run_scene(searching, scene, 2.0, task=dataclasses.replace(TaskParams(), max_steps=150))[0].steps == 150

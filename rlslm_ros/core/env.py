@@ -25,11 +25,11 @@ from gymnasium import spaces
 
 from rlslm_ros.core.features import SIGMA_MAX, GeneralistObservation, SigmaDistribution, StaticGeneralistObservation
 from rlslm_ros.core.params import SLMParams, TaskParams
-from rlslm_ros.core.people.motion import Crowd, make_crowd, min_distance_during
+from rlslm_ros.core.people.motion import Crowd, CrowdObstacles, make_crowd, min_distance_during, prepare_obstacles
 from rlslm_ros.core.render import SceneRaster
 from rlslm_ros.core.scenario import Scenario
 from rlslm_ros.core.slm import kernel_array, point_discomfort
-from rlslm_ros.core.world import MapError, segment_free
+from rlslm_ros.core.world import GeodesicField, MapError, segment_free
 
 __all__ = [
     "ENV_ID",
@@ -137,9 +137,10 @@ def _layout(kind: type) -> Callable[[SocialNavEnv], Any]:
     return observation
 
 
-def _layout_build(env: SocialNavEnv) -> np.ndarray:
+def _layout_build(env: SocialNavEnv, geodesic: GeodesicField | None = None) -> np.ndarray:
     return env._mode.observation(env).build(env.agent_xy, env.goal_xy, env.persons_state, env.sigma,
-                                            env.scenario.static_map, env.geodesic, env.task.step_time_s)
+                                            env.scenario.static_map, env.geodesic if geodesic is None else geodesic,
+                                            env.task.step_time_s)
 
 
 def _goal_space(env: SocialNavEnv) -> spaces.Box:
@@ -370,7 +371,15 @@ class SocialNavEnv(gymnasium.Env):
     @property
     def persons_move(self) -> bool:
         """Whether the persons walk in this episode (a moving crowd in a mode that moves them)."""
-        return self._crowd is not None
+        return self._crowd is not None or self._crowd_recipe is not None
+
+    def _live_crowd(self) -> Crowd | None:
+        """The episode's crowd, built at its first use: a node's model environment is reset for
+        every decision and mostly never stepped."""
+        if self._crowd is None and self._crowd_recipe is not None:
+            self._crowd = make_crowd(*self._crowd_recipe)
+            self._crowd_recipe = None
+        return self._crowd
 
     def persons_forecast(self, steps: int) -> np.ndarray:
         """The persons' (x, y, yaw) at this and the next ``steps`` step times, shape (steps + 1, k, 3).
@@ -381,9 +390,10 @@ class SocialNavEnv(gymnasium.Env):
         """
         n = max(0, int(steps))
         now = self.persons_state[:, :3]
-        if self._crowd is None:
+        crowd = self._live_crowd()
+        if crowd is None:
             return np.repeat(now[None], n + 1, axis=0)
-        ahead = self._crowd.copy()
+        ahead = crowd.copy()
         rows = [now.copy()]
         for _ in range(n):
             ahead.advance(self.task.step_time_s)
@@ -396,15 +406,17 @@ class SocialNavEnv(gymnasium.Env):
         other = copy.copy(self)
         other._path = list(self._path)
         other._persons_path = [p.copy() for p in self._persons_path]
-        other._crowd = None if self._crowd is None else self._crowd.copy()
+        other._crowd = None if self._crowd is None else self._crowd.copy()  # else the same recipe, if any
         other._np_random = copy.deepcopy(self._np_random)
         other._render_cache = None
         return other
 
-    def motion_of_action(self, action: Any) -> tuple[float, int | None]:
+    def motion_of_action(self, action: Any, geodesic: GeodesicField | None = None) -> tuple[float, int | None]:
         """(length (m), absolute heading index k, or None for the stay) of ``action`` now, in this
         environment's observation mode (heading k is yaw 2*pi*k/n, docs/design.md section 1).
 
+        :param geodesic: the distance field that sets the actions' reference heading, for an
+            observation from :meth:`observe` with it (default: the episode's)
         :raises ValueError: for an action outside the action space
         """
         a = int(action)
@@ -412,7 +424,21 @@ class SocialNavEnv(gymnasium.Env):
             raise ValueError(f"action must be in [0, {int(self.action_space.n)}), got {action!r}")
         if self._mode.observation is None:
             return self.task.step_length_m, a
-        return self._mode.observation(self).motion(a, self.agent_xy, self.goal_xy, self.geodesic)
+        field = self.geodesic if geodesic is None else geodesic
+        return self._mode.observation(self).motion(a, self.agent_xy, self.goal_xy, field)
+
+    def observe(self, geodesic: GeodesicField | None = None) -> np.ndarray:
+        """The observation of the current state, as :meth:`step` returns it; with ``geodesic``,
+        built with that distance field to the goal instead of the episode's (its progress
+        features and reference heading follow it; :meth:`motion_of_action` reads its actions).
+
+        :raises ValueError: with ``geodesic`` in an observation mode without a distance field
+        """
+        if geodesic is None:
+            return self._mode.build(self)
+        if self._mode.observation is None:
+            raise ValueError(f"obs_mode {self.obs_mode!r} has no distance field to replace")
+        return _layout_build(self, geodesic)
 
     def heading_of_action(self, action: Any) -> int | None:
         """The absolute heading index that ``action`` moves along now (None for the stay)."""
@@ -526,6 +552,16 @@ class SocialNavEnv(gymnasium.Env):
                 raise ValueError(f"scenario {scenario.name!r} reaches beyond the bounds this environment's "
                                  f"observation space was declared for ({[round(v, 3) for v in self.bounds_m]})")
 
+    def _crowd_obstacles(self, world: Any) -> CrowdObstacles | tuple[()]:
+        """The map's outlines prepared for a crowd, once per map (the nodes reset per decision)."""
+        if world is None:
+            return ()
+        cached = getattr(self, "_prepared_obstacles", None)
+        if cached is None or cached[0] is not world:
+            cached = (world, prepare_obstacles(world.obstacle_polygons()))
+            self._prepared_obstacles = cached
+        return cached[1]
+
     def _load(self, scenario: Scenario) -> None:
         self.scenario = scenario
         self._x_m, self._y_m = float(scenario.start[0]), float(scenario.start[1])
@@ -545,30 +581,31 @@ class SocialNavEnv(gymnasium.Env):
         self.goal_xy = np.array([self._gx_m, self._gy_m])
         self.heading_index: int | None = None
         self._crowd: Crowd | None = None
+        self._crowd_recipe: tuple[Any, ...] | None = None  # make_crowd's arguments until first used
         state = np.zeros((len(scenario.persons), 5))
         if scenario.persons:
             state[:, :3] = scenario.persons_array()
             if self._mode.moving_persons and scenario.crowd.model != "static":
                 state[:, 3:5] = scenario.velocities_array()
                 goals = scenario.person_goals_array()
-                obstacles = world.obstacle_polygons() if world is not None else ()
-                self._crowd = make_crowd(state, goals, scenario.crowd, obstacles,
-                                         seed=int(self.np_random.integers(2**31)))
-                state = self._crowd.state()
+                # a new crowd's state is its given one (make_crowd copies it)
+                self._crowd_recipe = (state.copy(), goals, scenario.crowd, self._crowd_obstacles(world),
+                                      int(self.np_random.integers(2**31)))
         self._set_persons(state)
         self._persons_path = [state.copy()]
 
     def _set_persons(self, state: np.ndarray) -> None:
         self.persons_state = state
         self.persons_array = np.ascontiguousarray(state[:, :3])
-        self._person_rows = [(float(x), float(y), _wrap_angle_rad(float(yaw))) for x, y, yaw in self.persons_array]
+        self._person_rows = [(x, y, _wrap_angle_rad(yaw)) for x, y, yaw in self.persons_array.tolist()]
         self._rs = FastDiscomfort(self.persons_array, self.slm_params)
         self._discomfort = self._rs(self._x_m, self._y_m, self.agent_yaw)
 
     def _move_persons(self, x0: float, y0: float) -> bool:
         """Advance the crowd over the step; True when the robot touched a person during it."""
         x1, y1 = self._x_m, self._y_m
-        if self._crowd is None:
+        crowd = self._live_crowd()
+        if crowd is None:
             self._persons_path.append(self.persons_state)
             if not self.person_collisions or not len(self.persons_state):
                 return False
@@ -578,8 +615,8 @@ class SocialNavEnv(gymnasium.Env):
             return bool(gap[0] < self.task.collision_distance_m)
         dt = self.task.step_time_s
         velocity = np.array([(x1 - x0) / dt, (y1 - y0) / dt])
-        segment = self._crowd.advance(dt, robot_xy=np.array([x0, y0]), robot_velocity=velocity)
-        self._set_persons(self._crowd.state())
+        segment = crowd.advance(dt, robot_xy=np.array([x0, y0]), robot_velocity=velocity)
+        self._set_persons(crowd.state())
         self._persons_path.append(self.persons_state.copy())
         if not self.person_collisions:
             return False

@@ -50,13 +50,17 @@ from rlslm_ros.core.model_files import (
     load_sb3_model,
     read_manifest,
 )
+from rlslm_ros.core.numpy_actor import NumpyActor
 from rlslm_ros.core.params import SLMParams, TaskParams
 from rlslm_ros.core.policy import Policy
+from rlslm_ros.core.world import GeodesicField, MapError, Obstacle, StaticMap
 
-__all__ = ["GeneralistPolicy", "PolicyLoadError", "StandingShield", "WalkerShield", "load_policy"]
+__all__ = ["GeneralistPolicy", "PolicyLoadError", "StandingDetour", "StandingShield", "WalkerShield", "load_policy"]
 
 # A listed person faster than this (m/s) counts as walking; slower ones as standing.
 WALKING_MPS = 0.05
+# A detour disc shrunk for a person the robot is close to ends this far (m) short of the robot.
+DETOUR_DISC_GAP_M = 0.05
 
 
 @dataclass(frozen=True)
@@ -115,6 +119,95 @@ class StandingShield:
             raise ValueError(f"StandingShield.memory_steps must be an integer >= 1, got {self.memory_steps!r}")
 
 
+@dataclass(frozen=True)
+class StandingDetour:
+    """How the robot leaves a place where standing persons hold it back from the goal.
+
+    Among standing persons the distance to the goal (the map's geodesic D) can lead into a gap
+    the shield will not let the robot through: the actor keeps heading for it, and the robot
+    searches the place step by step. When D has not reached a new low for ``patience_steps``
+    steps and nobody walks, the policy decides on the observation built with another distance
+    field to the goal, on the map with every standing person a disc the robot's centre keeps
+    ``clearance_m`` from (a navigation function around them), for the rest of the way to the
+    goal; its move is then taken in the environment's own frame. Where no way around exists (the
+    goal among them), nothing changes.
+
+    :param patience_steps: steps without a new lowest D before the detour
+    :param clearance_m: how far (m, centre to centre) the detour field keeps the robot from each
+        standing person; shrunk for a person the robot is already closer to
+    :param resolution_m: the cell of the field's grid in free space (m); on a map, the map's
+    :param margin_m: in free space, how far (m) the grid reaches beyond the robot, the goal and
+        the persons
+    :param rebuild_m: a person that has moved more than this (m) since the field was made (the
+        nodes' tracks) makes it anew
+    """
+
+    patience_steps: int = 5
+    clearance_m: float = 0.8
+    resolution_m: float = 0.1
+    margin_m: float = 3.0
+    rebuild_m: float = 0.25
+
+    def __post_init__(self) -> None:
+        for name in ("clearance_m", "resolution_m", "margin_m", "rebuild_m"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"StandingDetour.{name} must be a finite number > 0, got {value!r}")
+        if int(self.patience_steps) != self.patience_steps or self.patience_steps < 1:
+            raise ValueError(f"StandingDetour.patience_steps must be an integer >= 1, got {self.patience_steps!r}")
+
+    def field(self, world: StaticMap | None, robot_xy: np.ndarray, goal_xy: np.ndarray, persons_xy: np.ndarray,
+              robot_radius_m: float) -> GeodesicField | None:
+        """The distance field to the goal around the standing persons (m), or None where the goal
+        lies among them or no way reaches it from the robot.
+
+        :param world: the map; None: free space, a square grid centred on the robot
+        :param robot_xy: the robot (m), shape (2,)
+        :param goal_xy: the goal (m), shape (2,)
+        :param persons_xy: the standing persons (m), shape (k, 2)
+        :param robot_radius_m: the robot's disc (m)
+        """
+        robot = np.asarray(robot_xy, dtype=np.float64)
+        goal = np.asarray(goal_xy, dtype=np.float64)
+        persons = np.asarray(persons_xy, dtype=np.float64).reshape(-1, 2)
+        # a disc the robot already stands in is shrunk to leave it outside
+        near = np.linalg.norm(persons - robot, axis=1) - robot_radius_m - DETOUR_DISC_GAP_M
+        radii = np.minimum(self.clearance_m - robot_radius_m, near)
+        discs = [Obstacle("circle", center=(float(x), float(y)), radius_m=float(r))
+                 for (x, y), r in zip(persons, radii, strict=True) if r > 0]
+        if not discs:
+            return None
+        if world is None:
+            reach = np.max(np.abs(np.vstack([goal, persons]) - robot)) + self.margin_m
+            cells = 2 * int(math.ceil(reach / self.resolution_m))
+            half = 0.5 * cells * self.resolution_m
+            try:
+                world = StaticMap.from_obstacles(discs, self.resolution_m, bounds=(
+                    robot[0] - half, robot[1] - half, robot[0] + half, robot[1] + half), source="standing persons")
+            except MapError:
+                return None
+        else:
+            world = StaticMap.from_obstacles(discs, base=world, source="standing persons")
+        try:
+            around = GeodesicField(world, goal, robot_radius_m)
+        except MapError:
+            return None
+        return around if bool(around.reachable(robot)) else None
+
+
+@dataclass
+class _Progress:
+    """The episode's way to the goal, for :class:`StandingDetour`: the lowest D so far, the steps
+    since it was reached, and the detour field once one is taken (with the persons it was made
+    around, also when none could be made)."""
+
+    best_m: float = math.inf
+    since_best: int = 0
+    detouring: bool = False
+    field: GeodesicField | None = None
+    field_persons: np.ndarray | None = None
+
+
 def _check_spaces(
     source: str, obs_shape: tuple[int, ...], n_actions: int | None, action_space: str,
     observation: Any,
@@ -165,6 +258,8 @@ class GeneralistPolicy(Policy):
     :param standing: how the shield keeps the robot going when nobody in view walks; None: not at
         all. Its memory of visited places needs positions, so it works only while the policy is
         bound to an environment (:meth:`reset`, :meth:`resume`).
+    :param detour: how the robot leaves a place where standing persons hold it back; None: never.
+        Bound to an environment only, as ``standing``.
     """
 
     def __init__(
@@ -177,6 +272,7 @@ class GeneralistPolicy(Policy):
         sigma_encoding: SigmaEncoding | None = None,
         walkers: WalkerShield | None = WalkerShield(),
         standing: StandingShield | None = StandingShield(),
+        detour: StandingDetour | None = StandingDetour(),
     ) -> None:
         _check_spaces(source, tuple(model.observation_space.shape or ()), getattr(model.action_space, "n", None),
                       str(model.action_space), observation)
@@ -189,8 +285,10 @@ class GeneralistPolicy(Policy):
         self.sigma_encoding = sigma_encoding if sigma_encoding is not None else observation.sigma_encoding
         self.walkers = walkers
         self.standing = standing
+        self.detour = detour if isinstance(observation, GeneralistObservation) else None
         self._env: Any = None
         self._visited: deque[np.ndarray] | None = None
+        self._progress = _Progress()
 
     @property
     def obs_mode(self) -> str:  # type: ignore[override]
@@ -229,7 +327,8 @@ class GeneralistPolicy(Policy):
     @classmethod
     def load(cls, path: str | Path, shield: bool = True, device: str = "cpu",
              walkers: WalkerShield | None = WalkerShield(),
-             standing: StandingShield | None = StandingShield()) -> GeneralistPolicy:
+             standing: StandingShield | None = StandingShield(),
+             detour: StandingDetour | None = StandingDetour()) -> GeneralistPolicy:
         """Load a generalist model zip, refusing anything else with a one-line error.
 
         The file, its manifest (when present) and the zip's saved spaces are checked before
@@ -269,7 +368,7 @@ class GeneralistPolicy(Policy):
             raise ModelFileError(
                 f"model file {str(path)!r}: its manifest names SLM variant {variant!r}: {exc}") from exc
         return cls(load_sb3_model(path, device), observation, shield=shield, source=str(path),
-                   sigma_encoding=sigma_encoding, walkers=walkers, standing=standing)
+                   sigma_encoding=sigma_encoding, walkers=walkers, standing=standing, detour=detour)
 
     def reset(self, env: Any) -> None:
         """Bind to ``env`` for a new episode (the memory of visited places starts empty).
@@ -279,6 +378,7 @@ class GeneralistPolicy(Policy):
         """
         self._bind(env)
         self._visited = deque(maxlen=self.standing.memory_steps if self.standing is not None else 1)
+        self._progress = _Progress()
 
     def resume(self, env: Any) -> None:
         """Bind to ``env``, reset to the next state of the episode under way (the places visited so
@@ -314,13 +414,29 @@ class GeneralistPolicy(Policy):
 
         batch = np.asarray(obs, dtype=np.float32)
         single = batch.ndim == 1
-        tensor = torch.as_tensor(batch.reshape(-1, batch.shape[-1]))
-        with torch.no_grad():
-            probs = self.model.policy.get_distribution(tensor).distribution.probs.cpu().numpy()
+        flat = batch.reshape(-1, batch.shape[-1])
+        actor = self._numpy_actor()
+        if actor is not None:
+            probs = actor.probs(flat)
+        else:
+            with torch.no_grad():
+                probs = self.model.policy.get_distribution(torch.as_tensor(flat)).distribution.probs.cpu().numpy()
         return probs[0] if single else probs
 
+    def _numpy_actor(self) -> NumpyActor | None:
+        """The actor copied into numpy (:mod:`rlslm_ros.core.numpy_actor`), copied again when the
+        weights have changed; None when the architecture is not one it knows."""
+        policy = self.model.policy
+        actor = getattr(self, "_actor_copy", None)
+        if actor is False:
+            return None
+        if actor is None or not actor.is_current(policy):
+            actor = NumpyActor.from_policy(policy)
+            self._actor_copy = actor if actor is not None else False
+        return actor
+
     def _standing_moves(self, obs: np.ndarray, allowed: np.ndarray, wanted: np.ndarray,
-                        rows: np.ndarray) -> np.ndarray:
+                        rows: np.ndarray, field: GeodesicField | None = None) -> np.ndarray:
         """``allowed`` (batch, n_actions) with :class:`StandingShield`'s rules in ``rows`` (batch,):
         the actor's choice of a move passes a standing person down to ``squeeze_m``, and, for a single
         bound observation, only the allowed moves to the least visited places are kept."""
@@ -334,16 +450,17 @@ class GeneralistPolicy(Policy):
         squeezed = fits[r, wanted[r]] & (wanted[r] != self.observation.stay_action)
         allowed[r, wanted[r]] |= squeezed
         if self._env is not None and self._visited is not None and len(obs) == 1 and rows[0] and allowed[0].any():
-            visits = self._visits()
+            visits = self._visits(field)
             allowed[0] &= visits <= visits[allowed[0]].min()
         return allowed
 
-    def _visits(self) -> np.ndarray:
-        """How often (n_actions,) each action's end has been visited (within ``revisit_m``), here included."""
+    def _visits(self, field: GeodesicField | None = None) -> np.ndarray:
+        """How often (n_actions,) each action's end has been visited (within ``revisit_m``), here
+        included; the actions' reference heading set by ``field`` (None: the environment's own)."""
         assert self.standing is not None and self._visited is not None
         env = self._env
         here = np.asarray(env.agent_xy, dtype=np.float64)
-        _, k = env.motion_of_action(0)  # relative heading 0 in the world frame
+        _, k = env.motion_of_action(0, geodesic=field)  # relative heading 0 in the world frame
         yaw = self.task.heading_yaw_rad(k)
         c, s = math.cos(yaw), math.sin(yaw)
         ends = here + self.observation.moves_m() @ np.array([[c, s], [-s, c]])
@@ -371,7 +488,9 @@ class GeneralistPolicy(Policy):
         return allowed
 
     def act(self, obs: np.ndarray, deterministic: bool = True, rng: np.random.Generator | None = None) -> Any:
-        """Relative action(s) for observation(s), after the shield.
+        """Relative action(s) for observation(s), after the shield; bound to an environment, on
+        :class:`StandingDetour`'s field when the robot takes the detour (the action is then the
+        environment's own for the same move).
 
         :param obs: shape (size,) or (batch, size)
         :param deterministic: take the most probable safe action, else sample among safe ones
@@ -379,6 +498,47 @@ class GeneralistPolicy(Policy):
         :return: int array of shape () or (batch,)
         """
         obs = np.asarray(obs, dtype=np.float32)
+        bound = obs.ndim == 1 and self._env is not None and self._visited is not None
+        field = self._detour_field() if bound and self.shield and self.detour is not None else None
+        if field is None:
+            actions = self._decide(obs, deterministic, rng)
+        else:
+            env = self._env
+            turn = int(self._decide(env.observe(field), deterministic, rng, field)[0])
+            length, k = env.motion_of_action(turn, geodesic=field)
+            actions = np.array([env.action_of_heading(k, length)])
+        if bound:
+            self._visited.append(np.array(self._env.agent_xy, dtype=np.float64))
+        return actions[0] if obs.ndim == 1 else actions
+
+    def _detour_field(self) -> GeodesicField | None:
+        """Track the bound episode's progress; the detour field when the robot takes the detour
+        (:class:`StandingDetour`), else None."""
+        detour, env, progress = self.detour, self._env, self._progress
+        assert detour is not None
+        here = float(env.geodesic.distance_m(np.asarray(env.agent_xy, dtype=np.float64)))
+        if here < progress.best_m - 1e-9:
+            progress.best_m, progress.since_best = here, 0
+        else:
+            progress.since_best += 1
+        if not progress.detouring and progress.since_best < detour.patience_steps:
+            return None
+        persons = np.asarray(env.persons_state, dtype=np.float64)
+        if persons.shape[1] >= 5 and np.any(np.hypot(persons[:, 3], persons[:, 4]) > WALKING_MPS):
+            return None  # the walker shield's domain
+        progress.detouring = True
+        made = progress.field_persons
+        xy = persons[:, :2]
+        if made is None or made.shape != xy.shape or (len(xy) and float(np.max(np.abs(made - xy))) > detour.rebuild_m):
+            progress.field = detour.field(env.scenario.static_map, env.agent_xy, env.goal_xy, xy,
+                                          env.task.robot_radius_m)
+            progress.field_persons = xy.copy()
+        return progress.field
+
+    def _decide(self, obs: np.ndarray, deterministic: bool, rng: np.random.Generator | None,
+                field: GeodesicField | None = None) -> np.ndarray:
+        """The shielded actions (batch,) for observations (size,) or (batch, size) whose reference
+        heading ``field`` sets (None: the bound environment's own)."""
         probs = np.atleast_2d(self.action_probs(self._model_input(obs)))
         wanted = probs.argmax(axis=1)
         if self.shield:
@@ -395,12 +555,13 @@ class GeneralistPolicy(Policy):
                 if self.walkers is not None and walking.any():
                     allowed = np.where(walking[:, None], self._walker_moves(obs, safe, gaps), allowed)
                 if self.standing is not None and not walking.all():
-                    allowed = self._standing_moves(np.atleast_2d(obs), allowed, wanted, ~walking)
+                    allowed = self._standing_moves(np.atleast_2d(obs), allowed, wanted, ~walking, field)
                 safe = allowed
-            score = np.atleast_2d(self.observation.fallback_scores(obs))
             none_safe = ~safe.any(axis=1)
-            # Where every move is unsafe, the one with the most person clearance off the map is taken.
-            safe[none_safe] = score[none_safe] >= score[none_safe].max(axis=1, keepdims=True)
+            if none_safe.any():
+                # Where every move is unsafe, the one with the most person clearance off the map is taken.
+                score = np.atleast_2d(self.observation.fallback_scores(obs))
+                safe[none_safe] = score[none_safe] >= score[none_safe].max(axis=1, keepdims=True)
             masked = np.where(safe, probs + 1e-12, 0.0)
             masked /= masked.sum(axis=1, keepdims=True)
         else:
@@ -417,9 +578,7 @@ class GeneralistPolicy(Policy):
         else:
             rng = rng or np.random.default_rng()
             actions = np.array([rng.choice(len(p), p=p) for p in masked])
-        if obs.ndim == 1 and self._env is not None and self._visited is not None:
-            self._visited.append(np.array(self._env.agent_xy, dtype=np.float64))
-        return actions[0] if obs.ndim == 1 else actions
+        return actions
 
 
 # A model file that exists but cannot be used (one-line message naming the file).
