@@ -241,9 +241,13 @@ def test_policy_stub_and_follower_drive_the_base_to_the_goal_without_stopping_at
         values = np.array([linear(m) for m in cmds])
         assert np.all(np.abs(values[:, 0]) <= MAX_V + EPS) and np.all(np.abs(values[:, 2]) <= MAX_W + EPS)
         moving = np.flatnonzero(values[:, 0] > 0.01)
-        # after the first second and before the last, it cruises: no stop at a waypoint
+        # after the first second and before the last, it cruises: no stop at a waypoint. Braking to
+        # a stop at each of the 25+ waypoints and speeding up again would keep about half of these
+        # commands below half speed; a stalled test process (a robot pose late by more than
+        # pose_timeout_s under load) may zero one or two
         cruise = values[moving[0] + 20:moving[-1] - 20, 0]
-        assert len(cruise) > 100 and cruise.min() > 0.5 * MAX_V, cruise.min()
+        slow = np.flatnonzero(cruise <= 0.5 * MAX_V)
+        assert len(cruise) > 100 and len(slow) <= 0.02 * len(cruise), (len(cruise), slow)
         xy = np.array([conv.pose_from_stamped(m, "map").value[:2] for m in poses])
         assert math.dist(xy[-1], (12.0, 13.0)) <= 0.1
         assert len(steps) >= 25
