@@ -150,6 +150,26 @@ def test_steps_toward_one_goal_resume_one_episode_and_plans_start_their_own():
         stepper.model_env(np.zeros(2), goal, NOBODY, 1.0, role="other")
 
 
+def test_the_warm_up_decides_aside_and_leaves_the_episode_under_way_alone():
+    recorder = _Recorder()
+    recorder.warm_ups = 0
+
+    def own_warm_up():
+        recorder.warm_ups += 1
+
+    recorder.warm_up = own_warm_up
+    stepper = StepPolicy(recorder)
+    goal = np.array([8.0, 0.0])
+    first = stepper.next_step(np.zeros(2), 0.0, goal, NOBODY, 1.0)
+    assert stepper.warm_up() >= 0.0 and recorder.warm_ups == 1
+    # the warm-up's two decisions are an episode of its own on a copy; the steps toward the goal resume
+    calls = [c for _, c in recorder.calls]
+    assert calls == ["reset", "reset", "resume"]
+    assert stepper.next_step(np.array([first[0] * math.cos(first[1]), first[0] * math.sin(first[1])]), 0.0,
+                             goal, NOBODY, 1.0)[0] > 0
+    assert recorder.calls[-1] == (id(stepper._local.step[1]), "resume")
+
+
 def test_steps_chain_exactly_one_step_apart_and_stop_at_the_goal():
     tracker = StepTracker(greedy())
     tracker.set_goal(5.0, 7.0)

@@ -511,6 +511,15 @@ class GeneralistPolicy(Policy):
             self._visited.append(np.array(self._env.agent_xy, dtype=np.float64))
         return actions[0] if obs.ndim == 1 else actions
 
+    def warm_up(self) -> None:
+        """Make and query a detour field on a small scene (:meth:`StepPolicy.warm_up`): the first
+        one loads the fast marching and compiles its kernels."""
+        if self.detour is not None:
+            persons = np.array([[1.5, -0.5], [1.5, 0.5]])
+            field = self.detour.field(None, np.zeros(2), np.array([3.0, 0.0]), persons, self.task.robot_radius_m)
+            if field is not None:
+                field.descent_direction(np.zeros(2))
+
     def _detour_field(self) -> GeodesicField | None:
         """Track the bound episode's progress; the detour field when the robot takes the detour
         (:class:`StandingDetour`), else None."""

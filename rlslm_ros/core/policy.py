@@ -22,6 +22,7 @@ from __future__ import annotations
 import copy
 import math
 import threading
+import time
 from pathlib import Path
 from typing import Any
 
@@ -219,6 +220,28 @@ class StepPolicy:
             return 0.0, float(robot_yaw)
         yaw = self.task.heading_yaw_rad(k)
         return float(length), yaw if yaw <= math.pi else yaw - 2 * math.pi
+
+    def warm_up(self) -> float:
+        """Decide once among standing and walking persons on a small map with a pillar, and let the
+        policy warm up its own parts (``policy.warm_up()``, when it has one), so that the compiled
+        (numba) kernels are loaded, or compiled on a machine's first run, before the robot moves
+        rather than at the first decision that needs them.
+
+        :return: the seconds it took
+        """
+        from rlslm_ros.core.world import Obstacle
+
+        started = time.perf_counter()
+        room = StaticMap.from_obstacles([Obstacle("circle", center=(2.0, 2.0), radius_m=0.4)],
+                                        base=StaticMap.room(4.0, 4.0, 0.1))
+        persons = np.array([[3.0, 1.0, math.pi, 0.0, 0.0], [1.0, 3.0, 0.0, 0.5, 0.0]])
+        scratch = StepPolicy(copy.copy(self.policy), room, self.task, self.slm_params)
+        scratch.next_step((0.6, 0.6), 0.0, (3.4, 3.4), persons[:1], 1.0)
+        scratch.next_step((0.6, 0.6), 0.0, (3.4, 3.4), persons, 1.0)
+        own = getattr(self.policy, "warm_up", None)
+        if callable(own):
+            own()
+        return time.perf_counter() - started
 
     def next_yaw(self, robot_xy: Any, robot_yaw: float, goal_xy: Any, persons: Any, sigma: float) -> float:
         """The heading (rad) of :meth:`next_step` (the robot's yaw for a stay)."""

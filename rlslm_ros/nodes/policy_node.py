@@ -147,6 +147,8 @@ class PolicyLogic(SharedInputs, NodeIO):
             person_change_m=self.params["person_change_m"],
         )
         self._check_sigma()
+        warm_s = self.tracker.policy.warm_up()
+        self.get_logger().info(f"compiled kernels ready in {warm_s:.1f} s")
         self.robot_time = -math.inf
         self.steps_published = 0
         self.decision_times_s: list[float] = []
