@@ -255,6 +255,9 @@ def test_quick_mode_end_to_end(quick_run):
     # and rlslm at the default comfort weight beside the main sigma 0.5, on each of the 6 lattice suites
     default = [e for e in bench if e["label"] == "rlslm (σ=2)"]
     assert len(default) == 3 * 6 and all(e["sigma"] == 2.0 for e in default)
+    # and on the CrowdNav circle's 3 episodes, in its table after rlslm
+    crowd = [e for e in episodes if e["experiment"] == "crowdnav" and e["label"] == "rlslm (σ=2)"]
+    assert len(crowd) == 3 and all(e["sigma"] == 2.0 for e in crowd)
     # the Pareto sweep: rlslm and the oracle at sigma 16 on the 4 generated suites' 3 scenes
     sweep = [e for e in episodes if e["experiment"] == "pareto"]
     assert sorted({e["label"] for e in sweep}) == ["oracle (σ=16)", "rlslm (σ=16)"] and len(sweep) == 2 * 4 * 3
@@ -266,6 +269,10 @@ def test_quick_mode_end_to_end(quick_run):
         for method in (*benchmark_methods(), "rlslm (σ=2)"):
             assert f"| {method} | 3 |" in table, (suite, method)
         assert (out / "figures" / f"paths_{suite}.png").stat().st_size > 10_000
+    counted = sum(e["experiment"] in ("bench", "crowdnav", "pareto") for e in episodes)
+    assert f"; {counted} episodes (0 not run" in report
+    circle = report.split("### Suite `crowdnav_circle`")[1]
+    assert circle.index("| rlslm | 3 |") < circle.index("| rlslm (σ=2) | 3 |") < circle.index("| rlslm-static | 3 |")
     assert "**The claim**" in report and "**Verdict:" in report and "Quick mode" in report
     assert "| rlslm (σ=16) |" in report and "| oracle (σ=16) |" in report
     from matplotlib.image import imread

@@ -133,11 +133,16 @@ def _bench_jobs(cfg: BenchConfig, suites: Sequence[Suite]) -> list[Job]:
     jobs += [Job("crowdnav", suite.name, scene, policy, cfg.sigma, "full", options(suite), max_steps=suite.max_steps)
              for suite in suites if suite.crowd for scene in suite.scenarios for policy in cfg.crowd_policies]
     # rlslm at the default comfort weight, beside the main tables' sigma, on every lattice suite
+    # and every CrowdNav suite
     default_row = "rlslm" in cfg.policies and cfg.sigma != DEFAULT_SIGMA
     if default_row:
         jobs += [Job("bench", suite.name, scene, "rlslm", DEFAULT_SIGMA, "full", options(suite),
                      default_label())
                  for suite in suites if not suite.crowd for scene in suite.scenarios]
+    if "rlslm" in cfg.crowd_policies and cfg.sigma != DEFAULT_SIGMA:
+        jobs += [Job("crowdnav", suite.name, scene, "rlslm", DEFAULT_SIGMA, "full", options(suite), default_label(),
+                     max_steps=suite.max_steps)
+                 for suite in suites if suite.crowd for scene in suite.scenarios]
     swept = [p for p in SWEPT_METHODS if p in cfg.policies]
     jobs += [Job("pareto", suite.name, scene, policy, float(sigma), "full", options(suite),
                  sweep_label(policy, sigma))
@@ -152,12 +157,14 @@ def default_label() -> str:
     return sweep_label("rlslm", DEFAULT_SIGMA)
 
 
-def table_labels(cfg: BenchConfig) -> tuple[str, ...]:
-    """The rows of a suite table: the methods, with rlslm's default-comfort row after rlslm."""
-    if "rlslm" not in cfg.policies or cfg.sigma == DEFAULT_SIGMA:
-        return cfg.policies
-    i = cfg.policies.index("rlslm") + 1
-    return (*cfg.policies[:i], default_label(), *cfg.policies[i:])
+def table_labels(cfg: BenchConfig, policies: Sequence[str] | None = None) -> tuple[str, ...]:
+    """The rows of a suite table: the methods (default: the lattice suites'), with rlslm's
+    default-comfort row after rlslm."""
+    methods = tuple(cfg.policies if policies is None else policies)
+    if "rlslm" not in methods or cfg.sigma == DEFAULT_SIGMA:
+        return methods
+    i = methods.index("rlslm") + 1
+    return (*methods[:i], default_label(), *methods[i:])
 
 
 # Measured on this 2-core machine (one torch thread, other jobs running): training seconds per
@@ -267,9 +274,11 @@ def run_bench(cfg: BenchConfig) -> dict[str, Any]:
     files["summary"] = out / "summary.json"
     files["summary"].write_text(json.dumps(to_jsonable(summary), indent=1), encoding="utf-8")
 
-    sections = ([_bench_markdown(cfg, suites, bench_records, verdict, generated, wall, points, sweep)] if cfg.bench
+    counted = [r for r in records if r["experiment"] in ("bench", "crowdnav", "pareto")]
+    sections = ([_bench_markdown(cfg, suites, bench_records, verdict, generated, wall, points, sweep, counted)]
+                if cfg.bench
                 else [f"# rlslm-bench report\n\nCommand: `{cfg.command}`; wall time {wall:.0f} s."])
-    crowd_lines, crowd_files = crowd_markdown(records, suites, cfg.crowd_policies, fig_dir)
+    crowd_lines, crowd_files = crowd_markdown(records, suites, table_labels(cfg, cfg.crowd_policies), fig_dir)
     files.update(crowd_files)
     if crowd_lines:
         sections.append("\n".join(crowd_lines))
@@ -328,13 +337,16 @@ def _pareto_markdown(cfg: BenchConfig, records: Sequence[dict[str, Any]], genera
 
 def _bench_markdown(cfg: BenchConfig, suites: Sequence[Suite], records: Sequence[dict[str, Any]], verdict: Any,
                     generated: Sequence[str], wall: float, points: dict[str, tuple[float, float]],
-                    sweep: Sequence[tuple[float, Any]]) -> str:
-    n_bad = sum(r["status"] != "ok" for r in records)
+                    sweep: Sequence[tuple[float, Any]], counted: Sequence[dict[str, Any]] | None = None) -> str:
+    """The report's main section; its header counts ``counted`` (default: ``records``), every
+    episode of the lattice suites, the CrowdNav suites and the sweep."""
+    counted = records if counted is None else counted
+    n_bad = sum(r["status"] != "ok" for r in counted)
     lines = ["# rlslm-bench report", "",
              f"Command: `{cfg.command or 'rlslm-bench'}`  ",
              f"Wall time: {wall:.0f} s on {platform.machine()} ({cfg.workers} worker(s)"
              + (f", Ray at {cfg.ray_address}" if cfg.ray_address else "") + ").  ",
-             f"σ = {cfg.sigma:g}; {len(records)} episodes ({n_bad} not run, see the notes under the tables).", "",
+             f"σ = {cfg.sigma:g}; {len(counted)} episodes ({n_bad} not run, see the notes under the tables).", "",
              "## How to read this", "",
              "- Every method moves in the environment's 0.45 m lattice steps (baselines are planned, then driven "
              "by a pure-pursuit follower), so the metrics compare like with like. Metrics follow docs/design.md §6 on "
