@@ -29,6 +29,7 @@ comfort_field_node:
     track_gate_m: 1.0
     track_max_speed_mps: 3.0
     track_confirm_hits: 2
+    track_standing_max_mps: 0.15
     # Detections in the robot's own frame are placed in frame_id with the robot pose at their stamp.
     robot_frame: base_link
     robot_frame_max_gap_s: 0.25   # that needs a robot_pose this close to the detections' stamp (s)

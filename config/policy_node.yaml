@@ -24,6 +24,7 @@ policy_node:
     track_gate_m: 1.0          # association gate around a track's prediction (m)
     track_max_speed_mps: 3.0   # no track is faster; a faster jump starts a new track (m/s)
     track_confirm_hits: 2      # detections that confirm a new person
+    track_standing_max_mps: 0.15   # a slower track stands (detector noise gives standing persons a speed) (m/s)
     # Detections in the robot's own frame are placed in frame_id with the robot pose at their stamp.
     robot_frame: base_link
     robot_frame_max_gap_s: 0.25   # that needs a robot_pose this close to the detections' stamp (s)

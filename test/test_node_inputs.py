@@ -239,6 +239,34 @@ def test_tracks_give_velocities_face_the_motion_and_coast_through_a_dropout():
     assert tracks.tracks_at(1004.0).ids.tolist() == ids and tracks.ready
 
 
+def test_a_standing_person_seen_through_detector_noise_stands_and_a_slow_walker_walks():
+    # 5 cm of noise per detection at 10 Hz: the track of a standing person has a speed of its own
+    rng = np.random.default_rng(3)
+    noisy = PersonTracks(TrackerParams(), "auto")
+    raw, passed = [], []
+    for i in range(300):
+        t = 1000.0 + i / 10.0
+        det = np.array([[2.0, 5.0, 0.0]]) + np.r_[rng.normal(0.0, 0.05, 2), 0.0]
+        noisy.update(det, np.array([True]), int(round(t * NS)), t)
+        if i >= 30:
+            raw.append(np.hypot(*noisy.tracks_at(t).velocity_mps[0]))
+            passed.append(np.hypot(*noisy.persons_at(t)[0, 3:5]))
+    assert np.mean(np.array(raw) > 0.05) > 0.3  # above the shield's walking speed much of the time
+    assert np.mean(np.array(passed) == 0.0) >= 0.9  # passed on standing nearly always
+    # a person walking at 0.3 m/s keeps their velocity; with the threshold off, noise passes too
+    slow = PersonTracks(TrackerParams(), "auto")
+    walk(slow, 30, vx=0.3)
+    assert slow.persons_at(1002.9)[0, 3] == pytest.approx(0.3, abs=0.05)
+    off = PersonTracks(TrackerParams(), "auto", standing_max_mps=0.0)
+    walk(off, 30, vx=0.1)
+    assert off.persons_at(1002.9)[0, 3] == pytest.approx(0.1, abs=0.03)
+    assert PersonTracks(TrackerParams(), "auto").standing_max_mps == 0.15
+    with pytest.raises(ValueError, match="standing_max_mps"):
+        PersonTracks(TrackerParams(), "auto", standing_max_mps=-0.1)
+    off.reconfigure(TrackerParams(), "auto", 0.2)
+    assert off.standing_max_mps == 0.2
+
+
 def test_given_orientations_are_kept_and_velocity_mode_ignores_them():
     pose = PersonTracks(TrackerParams(), "pose")
     walk(pose, 20, yaw=2.0, identity=False)

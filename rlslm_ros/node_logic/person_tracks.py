@@ -24,6 +24,12 @@ asked for. What it adds to the tracker:
 
 Only confirmed tracks are returned; a track that misses detections coasts on its constant
 velocity for up to ``max_coast_s``, so a person who is not detected for a moment stays.
+
+- **Standing.** A detector's noise gives a standing person's track a small speed of its own
+  (about 0.06 m/s at a median with 5 cm of noise per detection at 10 Hz, 0.13 m/s with 10 cm).
+  :meth:`PersonTracks.persons_at` reports a track slower than ``standing_max_mps`` as standing
+  (velocity zero), so that the policies treat a standing person as standing; the tracks
+  themselves (:meth:`PersonTracks.tracks_at`, the markers) keep their estimate.
 """
 
 from __future__ import annotations
@@ -36,9 +42,12 @@ import numpy as np
 from rlslm_ros.core.people.tracking import PersonTracker, TrackedPersons, TrackerParams
 from rlslm_ros.node_logic.stamp_monitor import DEFAULT_BACKWARD_TOLERANCE_S, NS_PER_S
 
-__all__ = ["DETECTION_YAW_MODES", "PersonTracks", "yaw_given"]
+__all__ = ["DEFAULT_STANDING_MAX_MPS", "DETECTION_YAW_MODES", "PersonTracks", "yaw_given"]
 
 DETECTION_YAW_MODES = ("pose", "velocity", "auto")
+# Tracks slower than this (m/s) are passed on as standing: above the speed that 5 cm of
+# detection noise gives a standing person's track at 10 Hz in 9 frames of 10.
+DEFAULT_STANDING_MAX_MPS = 0.15
 
 
 def yaw_given(mode: str, identity_orientation: np.ndarray) -> np.ndarray:
@@ -64,11 +73,13 @@ class PersonTracks:
     :param params: the tracker's constants
     :param detection_yaw: one of :data:`DETECTION_YAW_MODES`
     :param backward_tolerance_s: a stamp further back than this restarts the tracks (s)
+    :param standing_max_mps: :meth:`persons_at` reports a slower track as standing (m/s); 0: never
     """
 
     params: TrackerParams = field(default_factory=TrackerParams)
     detection_yaw: str = "auto"
     backward_tolerance_s: float = DEFAULT_BACKWARD_TOLERANCE_S
+    standing_max_mps: float = DEFAULT_STANDING_MAX_MPS
     frames: int = 0
     restarts: int = 0
     _tracker: PersonTracker = field(init=False, repr=False)
@@ -80,11 +91,18 @@ class PersonTracks:
 
     def __post_init__(self) -> None:
         yaw_given(self.detection_yaw, np.zeros(0, dtype=bool))  # refuses an unknown mode
+        _check_standing(self.standing_max_mps)
         self._tracker = PersonTracker(self.params)
 
-    def reconfigure(self, params: TrackerParams, detection_yaw: str) -> None:
-        """New constants: the tracks restart (ids go on, never reused)."""
+    def reconfigure(self, params: TrackerParams, detection_yaw: str,
+                    standing_max_mps: float | None = None) -> None:
+        """New constants: the tracks restart (ids go on, never reused).
+
+        :param standing_max_mps: a new ``standing_max_mps``; None keeps it
+        """
         yaw_given(detection_yaw, np.zeros(0, dtype=bool))
+        if standing_max_mps is not None:
+            self.standing_max_mps = _check_standing(standing_max_mps)
         self.params, self.detection_yaw = params, detection_yaw
         self._tracker.params = params
         self.reset()
@@ -153,5 +171,15 @@ class PersonTracks:
         return self._tracker.persons(t)
 
     def persons_at(self, received_s: float) -> np.ndarray:
-        """The confirmed tracks at monotonic ``received_s`` as shape (n, 5): x, y, yaw, vx, vy."""
-        return self.tracks_at(received_s).as_array()
+        """The confirmed tracks at monotonic ``received_s`` as shape (n, 5): x, y, yaw, vx, vy;
+        a track slower than ``standing_max_mps`` stands (vx = vy = 0)."""
+        persons = self.tracks_at(received_s).as_array()
+        standing = np.hypot(persons[:, 3], persons[:, 4]) < self.standing_max_mps
+        persons[standing, 3:5] = 0.0
+        return persons
+
+
+def _check_standing(value: float) -> float:
+    if not (math.isfinite(value) and value >= 0):
+        raise ValueError(f"standing_max_mps must be a finite number >= 0, got {value!r}")
+    return float(value)

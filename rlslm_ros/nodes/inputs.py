@@ -34,7 +34,7 @@ from rlslm_ros.core.params import TaskParams
 from rlslm_ros.core.people.tracking import TrackerParams
 from rlslm_ros.core.world import MAX_MAP_CELLS, StaticMap
 from rlslm_ros.node_logic.map_updates import MapUpdates, describe_map
-from rlslm_ros.node_logic.person_tracks import DETECTION_YAW_MODES, PersonTracks
+from rlslm_ros.node_logic.person_tracks import DEFAULT_STANDING_MAX_MPS, DETECTION_YAW_MODES, PersonTracks
 from rlslm_ros.node_logic.pose_history import HISTORY_S, PoseHistory, robot_to_map
 from rlslm_ros.ros import conversions as conv
 from rlslm_ros.ros.node_params import NodeStartupError, ParamSpec
@@ -58,6 +58,8 @@ TRACKING_PARAMS = (
               "no track is faster; a detection implying more starts a new track (m/s)", low=0.1, high=50.0),
     ParamSpec("track_confirm_hits", _TRACKER.confirm_hits, "detections that confirm a new track (frames)",
               low=1, high=100),
+    ParamSpec("track_standing_max_mps", DEFAULT_STANDING_MAX_MPS,
+              "a slower track counts as standing (detector noise moves standing tracks) (m/s)", low=0.0, high=3.0),
 )
 TRACKING_PARAM_NAMES = {spec.name for spec in TRACKING_PARAMS}
 MAP_PARAMS = (
@@ -104,7 +106,8 @@ class SharedInputs:
     def _init_inputs(self) -> None:
         """At declaration: the tracker from the parameters, no map."""
         self.people = PersonTracks(tracker_params(self.params, self.params["max_persons"]),
-                                   self.params["detection_yaw"])
+                                   self.params["detection_yaw"],
+                                   standing_max_mps=self.params["track_standing_max_mps"])
         self.world = None
         self.maps = None
         self.persons_time = -float("inf")
@@ -156,7 +159,7 @@ class SharedInputs:
         """Apply changed tracking parameters: the tracks restart."""
         if names & (TRACKING_PARAM_NAMES | {"max_persons"}):
             self.people.reconfigure(tracker_params(self.params, self.params["max_persons"]),
-                                    self.params["detection_yaw"])
+                                    self.params["detection_yaw"], self.params["track_standing_max_mps"])
             self.get_logger().info("tracking parameters changed: tracks restarted")
 
     # --- persons ------------------------------------------------------------------------------
