@@ -369,6 +369,11 @@ class SocialNavEnv(gymnasium.Env):
         return self.steps * self.task.step_time_s
 
     @property
+    def distance_to_goal_m(self) -> float:
+        """D now (m): the geodesic distance to the goal, or the straight line (inf: no way there)."""
+        return self._dist_m
+
+    @property
     def persons_move(self) -> bool:
         """Whether the persons walk in this episode (a moving crowd in a mode that moves them)."""
         return self._crowd is not None or self._crowd_recipe is not None

@@ -704,12 +704,7 @@ class GeneralistObservation:
 
     @cached_property
     def _move_table(self) -> np.ndarray:
-        n, l_m = self.task.n_headings, self.task.step_length_m
-        yaw = 2 * math.pi * np.arange(n) / n
-        unit = np.stack([np.cos(yaw), np.sin(yaw)], axis=1)
-        moves = np.vstack([l_m * unit, 0.5 * l_m * unit, np.zeros((1, 2))])
-        moves.setflags(write=False)
-        return moves
+        return self._headings(0)[2]
 
     def recoverable_mask(self, obs: np.ndarray, intimate_m: float = SHIELD_M,
                          gaps: WalkerGaps | None = None) -> np.ndarray:

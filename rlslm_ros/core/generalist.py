@@ -63,6 +63,25 @@ WALKING_MPS = 0.05
 DETOUR_DISC_GAP_M = 0.05
 
 
+def _check_settings(settings: Any, numbers: tuple[str, ...], integers: tuple[str, ...],
+                    zero_allowed: bool = True) -> None:
+    """Refuse, naming the class and the field, a setting in ``numbers`` that is not a finite number
+    >= 0 (> 0 without ``zero_allowed``), or one in ``integers`` that is not an integer >= 1.
+
+    :raises ValueError: with a one-line reason
+    """
+    kind = type(settings).__name__
+    for name in numbers:
+        value = getattr(settings, name)
+        if not (np.isfinite(value) and (value >= 0 if zero_allowed else value > 0)):
+            bound = ">= 0" if zero_allowed else "> 0"
+            raise ValueError(f"{kind}.{name} must be a finite number {bound}, got {value!r}")
+    for name in integers:
+        value = getattr(settings, name)
+        if int(value) != value or value < 1:
+            raise ValueError(f"{kind}.{name} must be an integer >= 1, got {value!r}")
+
+
 @dataclass(frozen=True)
 class WalkerShield:
     """How far the shield looks ahead among walking persons (constant-velocity predictions).
@@ -82,12 +101,7 @@ class WalkerShield:
     near_best_m: float = 0.05
 
     def __post_init__(self) -> None:
-        for name in ("margin_s", "hold_margin_s", "near_best_m"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value >= 0):
-                raise ValueError(f"WalkerShield.{name} must be a finite number >= 0, got {value!r}")
-        if int(self.hold_steps) != self.hold_steps or self.hold_steps < 1:
-            raise ValueError(f"WalkerShield.hold_steps must be an integer >= 1, got {self.hold_steps!r}")
+        _check_settings(self, ("margin_s", "hold_margin_s", "near_best_m"), ("hold_steps",))
 
 
 @dataclass(frozen=True)
@@ -111,12 +125,7 @@ class StandingShield:
     memory_steps: int = 1000
 
     def __post_init__(self) -> None:
-        for name in ("squeeze_m", "revisit_m"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value >= 0):
-                raise ValueError(f"StandingShield.{name} must be a finite number >= 0, got {value!r}")
-        if int(self.memory_steps) != self.memory_steps or self.memory_steps < 1:
-            raise ValueError(f"StandingShield.memory_steps must be an integer >= 1, got {self.memory_steps!r}")
+        _check_settings(self, ("squeeze_m", "revisit_m"), ("memory_steps",))
 
 
 @dataclass(frozen=True)
@@ -149,12 +158,8 @@ class StandingDetour:
     rebuild_m: float = 0.25
 
     def __post_init__(self) -> None:
-        for name in ("clearance_m", "resolution_m", "margin_m", "rebuild_m"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"StandingDetour.{name} must be a finite number > 0, got {value!r}")
-        if int(self.patience_steps) != self.patience_steps or self.patience_steps < 1:
-            raise ValueError(f"StandingDetour.patience_steps must be an integer >= 1, got {self.patience_steps!r}")
+        _check_settings(self, ("clearance_m", "resolution_m", "margin_m", "rebuild_m"), ("patience_steps",),
+                        zero_allowed=False)
 
     def field(self, world: StaticMap | None, robot_xy: np.ndarray, goal_xy: np.ndarray, persons_xy: np.ndarray,
               robot_radius_m: float) -> GeodesicField | None:
@@ -525,15 +530,15 @@ class GeneralistPolicy(Policy):
         (:class:`StandingDetour`), else None."""
         detour, env, progress = self.detour, self._env, self._progress
         assert detour is not None
-        here = float(env.geodesic.distance_m(np.asarray(env.agent_xy, dtype=np.float64)))
+        here = env.distance_to_goal_m
         if here < progress.best_m - 1e-9:
             progress.best_m, progress.since_best = here, 0
         else:
             progress.since_best += 1
         if not progress.detouring and progress.since_best < detour.patience_steps:
             return None
-        persons = np.asarray(env.persons_state, dtype=np.float64)
-        if persons.shape[1] >= 5 and np.any(np.hypot(persons[:, 3], persons[:, 4]) > WALKING_MPS):
+        persons = env.persons_state  # (k, 5): x, y, yaw, vx, vy
+        if np.any(np.hypot(persons[:, 3], persons[:, 4]) > WALKING_MPS):
             return None  # the walker shield's domain
         progress.detouring = True
         made = progress.field_persons

@@ -33,7 +33,7 @@ from rlslm_ros.core.params import SLMParams, TaskParams
 from rlslm_ros.core.paths import smooth_path
 from rlslm_ros.core.people.motion import CrowdParams
 from rlslm_ros.core.scenario import Person, Scenario
-from rlslm_ros.core.world import StaticMap
+from rlslm_ros.core.world import Obstacle, StaticMap
 
 __all__ = ["Policy", "SB3Policy", "StepPolicy"]
 
@@ -229,8 +229,6 @@ class StepPolicy:
 
         :return: the seconds it took
         """
-        from rlslm_ros.core.world import Obstacle
-
         started = time.perf_counter()
         room = StaticMap.from_obstacles([Obstacle("circle", center=(2.0, 2.0), radius_m=0.4)],
                                         base=StaticMap.room(4.0, 4.0, 0.1))

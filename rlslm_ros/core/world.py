@@ -813,13 +813,10 @@ class GeodesicField:
         c, s = self.map._rotation
         return (self.map.origin_xy_m[0], self.map.origin_xy_m[1], c, s, self.grid_resolution_m, self.grid_offset)
 
+    @cached_property
     def _affine(self) -> tuple[float, float, float, float, float, float, float, float]:
         """(goal x, goal y) and :meth:`index_affine`, the compiled queries' arguments."""
-        cached = getattr(self, "_affine_args", None)
-        if cached is None:
-            cached = (float(self.goal_xy[0]), float(self.goal_xy[1]), *(float(v) for v in self.index_affine()))
-            self._affine_args = cached
-        return cached
+        return (float(self.goal_xy[0]), float(self.goal_xy[1]), *(float(v) for v in self.index_affine()))
 
     def distance_m(self, xy_m: Any) -> np.ndarray:
         """D (m) at points, shape (..., 2); inf where no path reaches the goal."""
@@ -828,7 +825,7 @@ class GeodesicField:
             return np.hypot(xy[..., 0] - self.goal_xy[0], xy[..., 1] - self.goal_xy[1])
         flat = np.ascontiguousarray(xy.reshape(-1, 2))
         out = np.empty(len(flat))
-        _geodesic_distances(flat, out, self.grid, *self._affine())
+        _geodesic_distances(flat, out, self.grid, *self._affine)
         return out.reshape(xy.shape[:-1])
 
     def reachable(self, xy_m: Any) -> np.ndarray:
@@ -846,7 +843,7 @@ class GeodesicField:
         assert self.map is not None
         flat = np.ascontiguousarray(xy.reshape(-1, 2))
         out = np.empty_like(flat)
-        _geodesic_descents(flat, out, 0.5 * self.map.resolution_m, self.grid, *self._affine())
+        _geodesic_descents(flat, out, 0.5 * self.map.resolution_m, self.grid, *self._affine)
         return out.reshape(xy.shape)
 
 
