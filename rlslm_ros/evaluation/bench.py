@@ -337,10 +337,9 @@ def _pareto_markdown(cfg: BenchConfig, records: Sequence[dict[str, Any]], genera
 
 def _bench_markdown(cfg: BenchConfig, suites: Sequence[Suite], records: Sequence[dict[str, Any]], verdict: Any,
                     generated: Sequence[str], wall: float, points: dict[str, tuple[float, float]],
-                    sweep: Sequence[tuple[float, Any]], counted: Sequence[dict[str, Any]] | None = None) -> str:
-    """The report's main section; its header counts ``counted`` (default: ``records``), every
-    episode of the lattice suites, the CrowdNav suites and the sweep."""
-    counted = records if counted is None else counted
+                    sweep: Sequence[tuple[float, Any]], counted: Sequence[dict[str, Any]]) -> str:
+    """The report's main section; its header counts ``counted``, every episode of the lattice
+    suites, the CrowdNav suites and the sweep."""
     n_bad = sum(r["status"] != "ok" for r in counted)
     lines = ["# rlslm-bench report", "",
              f"Command: `{cfg.command or 'rlslm-bench'}`  ",
