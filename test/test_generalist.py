@@ -21,6 +21,8 @@ TINY = [
     "--set", "demo_scenes=12", "--set", "dagger_rounds=1", "--set", "dagger_episodes=4", "--set", "bc_epochs=2",
     "--set", "dagger_epochs=1", "--set", "eval_scenes=3", "--set", "eval_sigmas=[1.0]", "--set", "eval_every=100",
     "--set", "workers=1", "--set", "n_envs=2", "--steps", "200", "--no-progress",
+    "--set", "dagger_phases=[{name: hrsc, rounds: 1, dagger_episodes: 2, kind_weights: [0, 0, 0, 0, 0, 1], "
+             "moving_share: 0.0, crossing_share: 0.0}]",
 ]
 
 
@@ -40,6 +42,9 @@ def test_tiny_generalist_run_writes_its_folder(tiny_run):
     assert manifest["command"].startswith("rlslm-train --generalist --seed 3")
     assert manifest["obs_size"] == GeneralistObservation().size
     assert manifest["best_checkpoint"]["stage"] in {"warm_start", "a2c", "a2c_final"}
+    stages = [line.split(",")[0] for line in (tiny_run / "training.csv").read_text().splitlines()[1:]]
+    assert stages == ["bc", "dagger1", "hrsc1"]  # the first rounds on the whole mix, then the phase's
+    assert manifest["dagger_episodes"] == 4 + 2
 
 
 def test_loaded_model_drives_the_env_and_the_step_interface(tiny_run):
@@ -108,6 +113,26 @@ def test_config_overrides_are_type_checked():
         GeneralistConfig().with_overrides({"demo_scenes": 1.5})
     with pytest.raises(ValueError, match="list of numbers"):
         GeneralistConfig().with_overrides({"eval_sigmas": "x"})
+
+
+def test_dagger_phases_come_from_yaml_and_are_checked():
+    cfg = GeneralistConfig().with_overrides({"dagger_phases": [
+        {"name": "free", "rounds": 2, "kind_weights": [0, 0, 0, 0, 0, 1], "crossing_share": 0.0}]})
+    (phase,) = cfg.dagger_phases
+    assert phase.rounds == 2 and phase.kind_weights == (0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+    phase_mix = cfg.with_overrides(phase.settings()).scene_mix()
+    assert phase_mix.crossing_share == 0.0 and phase_mix.building.kind_weights[:5] == (0.0,) * 5
+    assert phase_mix.moving_share == cfg.scene_mix().moving_share  # a setting it leaves keeps the run's
+    # the manifest's config reads back as the same settings
+    assert GeneralistConfig().with_overrides(cfg.to_dict()) == cfg
+    with pytest.raises(ValueError, match="unknown keys \\['speed'\\]"):
+        GeneralistConfig().with_overrides({"dagger_phases": [{"name": "x", "rounds": 1, "speed": 2}]})
+    with pytest.raises(ValueError, match="needs 6 weights"):
+        GeneralistConfig().with_overrides({"dagger_phases": [{"name": "x", "rounds": 1, "kind_weights": [1, 2]}]})
+    with pytest.raises(ValueError, match="rounds must be an integer"):
+        GeneralistConfig().with_overrides({"dagger_phases": [{"name": "x", "rounds": -1}]})
+    with pytest.raises(ValueError, match="a name and rounds"):
+        GeneralistConfig().with_overrides({"dagger_phases": [{"rounds": 1}]})
 
 
 def test_an_ablation_generalist_trains_and_probes_its_own_field(tmp_path):

@@ -253,9 +253,10 @@ def test_field_of_k_persons_is_sum_of_single_fields(persons, heading):
 @pytest.mark.parametrize("variant", ["full", "wo_hrsc", "wo_hisc", "wo_cac"])
 def test_all_implementations_of_the_formula_agree(variant):
     """pair_influence (numpy), point_discomfort (compiled scalar: the env's reward and the oracle's
-    search) and comfort_field (compiled grid) give the same R_s, for every ablation variant."""
+    search, also with tabled headings) and comfort_field (compiled grid) give the same R_s, for every
+    ablation variant."""
     from rlslm_ros.core.env import FastDiscomfort
-    from rlslm_ros.core.slm import kernel_array, point_discomfort
+    from rlslm_ros.core.slm import faced_discomfort, facing_rows, kernel_array, point_discomfort
 
     params = SLMParams.variant(variant)
     rng = np.random.default_rng(7)
@@ -272,6 +273,22 @@ def test_all_implementations_of_the_formula_agree(variant):
             reference = float(discomfort(np.array([xs[i], ys[j]]), yaw, persons, params))
             compiled = point_discomfort(xs[i], ys[j], math.cos(yaw), math.sin(yaw), persons, consts)
             assert compiled == pytest.approx(reference, rel=1e-13, abs=1e-15)
+            # the oracle's tabled form: the same bits, not just close
+            faced = facing_rows(persons)
+            assert faced_discomfort(xs[i], ys[j], math.cos(yaw), math.sin(yaw), faced, consts) == compiled
             assert fast(xs[i], ys[j], yaw) == pytest.approx(reference, rel=1e-13, abs=1e-15)
             assert grid[j, i] == pytest.approx(reference, rel=1e-12, abs=1e-15)
     assert grid.max() > 1.0  # the close pair adds up beyond one person's cap: real values compared
+
+
+def test_facing_rows_tables_each_persons_heading_for_any_leading_shape():
+    from rlslm_ros.core.slm import facing_rows
+
+    track = np.zeros((2, 3, 3))
+    track[..., 2] = [[0.0, math.pi / 2, math.pi], [-math.pi / 2, math.pi / 3, 0.0]]
+    track[..., 0] = 7.0
+    rows = facing_rows(track)
+    assert rows.shape == (2, 3, 4) and np.all(rows[..., 0] == 7.0)
+    assert rows[0, 1, 2:] == pytest.approx([0.0, 1.0], abs=1e-15)
+    assert rows[1, 1, 2:] == pytest.approx([0.5, math.sqrt(3) / 2])
+    assert facing_rows(np.zeros((0, 3))).shape == (0, 4)

@@ -17,8 +17,9 @@ Three implementations of the formula serve three access patterns, and all read t
 from :meth:`SLMParams.kernel_constants`, in one order:
 
 - :func:`pair_influence`, the broadcasting numpy form (the reference; features and metrics);
-- :func:`point_discomfort`, a compiled scalar R_s at one agent pose (the environment's reward
-  and the oracle's search, where a numpy call per step would cost more than the formula);
+- :func:`point_discomfort`, a compiled scalar R_s at one agent pose (the environment's reward,
+  where a numpy call per step would cost more than the formula), and :func:`faced_discomfort`,
+  the same against persons whose headings' cosines and sines are tabled once (the oracle's search);
 - :func:`comfort_field`, the summed field on a grid, a compiled kernel that fuses the whole
   formula into one pass per person (costmaps and figures).
 
@@ -35,8 +36,8 @@ from numba import njit
 
 from rlslm_ros.core.params import SLMParams
 
-__all__ = ["SLMParams", "pair_influence", "discomfort", "point_discomfort", "comfort_field", "as_persons_array",
-           "kernel_array", "COINCIDENT_DISTANCE_M"]
+__all__ = ["SLMParams", "pair_influence", "discomfort", "point_discomfort", "faced_discomfort", "facing_rows",
+           "comfort_field", "as_persons_array", "kernel_array", "COINCIDENT_DISTANCE_M"]
 
 # Below this separation (m) the two bodies coincide: the direction between them is undefined
 # and F' is taken as saturated (1), the limit of d -> 0.
@@ -143,6 +144,22 @@ def discomfort(agent_xy: Any, agent_yaw: Any, persons: Any, params: SLMParams = 
     return per_person.sum(axis=-1)
 
 
+@njit(cache=True, inline="always")
+def _pair_discomfort(dx: float, dy: float, cos_p: float, sin_p: float, hx: float, hy: float,
+                     consts: np.ndarray) -> float:
+    """F' of one person whose facing is (cos_p, sin_p), the agent at (dx, dy) from them with heading (hx, hy)."""
+    m_a, n_a, m_p, n_p, a, b, c, k_norm = consts
+    d2 = dx * dx + dy * dy
+    if d2 < _COINCIDENT_D2:
+        return 1.0
+    inv_d = 1.0 / math.sqrt(d2)
+    cp = (cos_p * dx + sin_p * dy) * inv_d
+    ca = -(hx * dx + hy * dy) * inv_d
+    ip = m_p * max(cp, 0.0) + n_p + c * a * b / math.sqrt(b * b + (a * a - b * b) * cp * cp)
+    ia = m_a * max(ca, 0.0) + n_a + c * a * b / math.sqrt(b * b + (a * a - b * b) * ca * ca)
+    return min(ia * ip / d2 / k_norm, 1.0)
+
+
 @njit(cache=True)
 def point_discomfort(x: float, y: float, hx: float, hy: float, persons: np.ndarray, consts: np.ndarray) -> float:
     """R_s at the agent position (x, y) (m) with heading unit vector (hx, hy), compiled.
@@ -157,21 +174,43 @@ def point_discomfort(x: float, y: float, hx: float, hy: float, persons: np.ndarr
     :param persons: shape (k, 3): x (m), y (m), yaw (rad); finite
     :param consts: :func:`kernel_array` of the SLM constants
     """
-    m_a, n_a, m_p, n_p, a, b, c, k_norm = consts
     total = 0.0
     for k in range(persons.shape[0]):
-        dx = x - persons[k, 0]
-        dy = y - persons[k, 1]
-        d2 = dx * dx + dy * dy
-        if d2 < _COINCIDENT_D2:
-            total += 1.0
-            continue
-        inv_d = 1.0 / math.sqrt(d2)
-        cp = (math.cos(persons[k, 2]) * dx + math.sin(persons[k, 2]) * dy) * inv_d
-        ca = -(hx * dx + hy * dy) * inv_d
-        ip = m_p * max(cp, 0.0) + n_p + c * a * b / math.sqrt(b * b + (a * a - b * b) * cp * cp)
-        ia = m_a * max(ca, 0.0) + n_a + c * a * b / math.sqrt(b * b + (a * a - b * b) * ca * ca)
-        total += min(ia * ip / d2 / k_norm, 1.0)
+        total += _pair_discomfort(x - persons[k, 0], y - persons[k, 1], math.cos(persons[k, 2]),
+                                  math.sin(persons[k, 2]), hx, hy, consts)
+    return total
+
+
+@njit(cache=True)
+def _facing_flat(flat: np.ndarray) -> np.ndarray:
+    out = np.empty((flat.shape[0], 4))
+    for k in range(flat.shape[0]):
+        out[k, 0] = flat[k, 0]
+        out[k, 1] = flat[k, 1]
+        out[k, 2] = math.cos(flat[k, 2])
+        out[k, 3] = math.sin(flat[k, 2])
+    return out
+
+
+def facing_rows(persons: Any) -> np.ndarray:
+    """Persons of shape (..., k, 3) as (..., k, 4): x (m), y (m), cos yaw, sin yaw, for :func:`faced_discomfort`.
+
+    A search that evaluates R_s many times against the same persons pays their trigonometry once
+    (the compiled ``math.cos``/``math.sin`` of :func:`point_discomfort`, so the bits agree).
+    """
+    arr = np.ascontiguousarray(persons, dtype=np.float64)
+    return _facing_flat(arr.reshape(-1, arr.shape[-1])).reshape(arr.shape[:-1] + (4,))
+
+
+@njit(cache=True)
+def faced_discomfort(x: float, y: float, hx: float, hy: float, faced: np.ndarray, consts: np.ndarray) -> float:
+    """:func:`point_discomfort` against :func:`facing_rows` of the persons: the same bits, faster.
+
+    :param faced: shape (k, 4): x (m), y (m), cos yaw, sin yaw
+    """
+    total = 0.0
+    for k in range(faced.shape[0]):
+        total += _pair_discomfort(x - faced[k, 0], y - faced[k, 1], faced[k, 2], faced[k, 3], hx, hy, consts)
     return total
 
 

@@ -54,7 +54,7 @@ from numba.typed import Dict
 from rlslm_ros.core.metrics import discomfort_per_person, episode_return
 from rlslm_ros.core.params import PAPER_SIGMA, SLMParams, TaskParams
 from rlslm_ros.core.scenario import Scenario
-from rlslm_ros.core.slm import kernel_array, point_discomfort
+from rlslm_ros.core.slm import faced_discomfort, facing_rows, kernel_array
 from rlslm_ros.core.world import CLEARANCE_TOLERANCE_M, GEODESIC_SLACK_M, MapError, clearance_at, segment_free
 
 __all__ = ["OracleResult", "plan_oracle", "DEFAULT_BIN_M", "DEFAULT_TIMED_BIN_M", "DEFAULT_TIME_BIN_STEPS",
@@ -189,6 +189,9 @@ def _search(start_x, start_y, goal_x, goal_y, bounds, track, timed, consts, leng
             radius, geo, gox, goy, gc, gs, gres, goff, slack, persons_on, collide_m, max_expansions, time_bin, weight):
     """A* over binned positions (and step counts, when ``timed``).
 
+    ``track`` holds the persons at each step time as :func:`~rlslm_ros.core.slm.facing_rows`:
+    x, y, cos yaw, sin yaw.
+
     :return: (found, node of the last state before the goal step, its goal action, parent and
         action arrays of the nodes, x, y, expanded)
     """
@@ -311,7 +314,7 @@ def _search(start_x, start_y, goal_x, goal_y, bounds, track, timed, consts, leng
             g2 = g + alpha
             if sigma != 0.0:
                 t = min(depth, track.shape[0] - 1)
-                g2 += sigma * point_discomfort(x2, y2, ux, uy, track[t], consts)
+                g2 += sigma * faced_discomfort(x2, y2, ux, uy, track[t], consts)
             if other >= 0:
                 if g2 >= node_g[other]:
                     continue
@@ -471,7 +474,8 @@ def plan_oracle(
         goff = 0.5
     found, last, goal_action, parent, action, pos_x, pos_y, expanded = _search(
         float(start[0]), float(start[1]), float(scenario.goal[0]), float(scenario.goal[1]),
-        _search_bounds(scenario), track, timed, kernel_array(params), lengths, heading_ids, int(task.n_headings),
+        _search_bounds(scenario), facing_rows(track), timed, kernel_array(params), lengths, heading_ids,
+        int(task.n_headings),
         float(task.step_length_m), float(task.alpha), float(sigma), float(bin_m), int(task.max_steps),
         world is not None, sdf, near_j, near_i, blocked, float(mox), float(moy), float(mc), float(ms), float(mres),
         float(radius), geo, float(gox), float(goy), float(gc), float(gs), float(gres), float(goff),

@@ -78,12 +78,74 @@ OBS_MODE = "generalist"
 
 
 @dataclass(frozen=True)
+class DaggerPhase:
+    """DAgger rounds after the first ones, on a scene distribution of their own.
+
+    Each field left None keeps the run's setting of the same name; the others replace it for the
+    phase's episodes (the demonstrations, the validation scenes and the fits are unchanged).
+
+    :param name: the phase's label in the logs and ``training.csv``
+    :param rounds: DAgger rounds of the phase
+    :param dagger_episodes: policy episodes per round
+    :param kind_weights: relative odds of the building kinds
+    :param hrsc_like_share: share of the free-space scenes that are HRSC-like
+    :param moving_share: share of the scenes whose persons walk
+    :param crossing_share: share of CrowdNav-style crossings
+    :param sigma_dense_share: share of the sigma draws uniform on [low, 2]
+    """
+
+    name: str
+    rounds: int
+    dagger_episodes: int | None = None
+    kind_weights: tuple[float, ...] | None = None
+    hrsc_like_share: float | None = None
+    moving_share: float | None = None
+    crossing_share: float | None = None
+    sigma_dense_share: float | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"a DAgger phase needs a non-empty name, got {self.name!r}")
+        if isinstance(self.rounds, bool) or not isinstance(self.rounds, int) or self.rounds < 0:
+            raise ValueError(f"DAgger phase {self.name!r}: rounds must be an integer >= 0, got {self.rounds!r}")
+        if self.kind_weights is not None:
+            object.__setattr__(self, "kind_weights", tuple(self.kind_weights))
+
+    @classmethod
+    def from_dict(cls, data: Any) -> DaggerPhase:
+        """A phase from a YAML mapping; unknown keys are refused with a one-line reason."""
+        fields = [f.name for f in dataclasses.fields(cls)]
+        if not isinstance(data, dict) or "name" not in data or "rounds" not in data:
+            raise ValueError(f"setting 'dagger_phases': each phase is a mapping with a name and rounds, got {data!r}")
+        unknown = sorted(set(data) - set(fields))
+        if unknown:
+            raise ValueError(f"DAgger phase {data['name']!r}: unknown keys {unknown}; expected some of {fields}")
+        return cls(**data)
+
+    def settings(self) -> dict[str, Any]:
+        """The run settings this phase replaces."""
+        return {k: v for k, v in dataclasses.asdict(self).items() if k not in ("name", "rounds") and v is not None}
+
+
+# After the first rounds on the whole mix: buildings only, sigma leaning large (where paths bend
+# most for comfort), then free space with most scenes HRSC-like (the person on the line facing
+# across it, where the side of the pass matters most).
+DEFAULT_DAGGER_PHASES = (
+    DaggerPhase("buildings", 2, kind_weights=(1.0, 1.5, 1.5, 1.0, 1.0, 0.0), moving_share=0.0, crossing_share=0.0,
+                sigma_dense_share=0.3),
+    DaggerPhase("hrsc", 3, kind_weights=(0.0, 0.0, 0.0, 0.0, 0.0, 1.0), moving_share=0.0, crossing_share=0.0,
+                hrsc_like_share=0.8),
+)
+
+
+@dataclass(frozen=True)
 class GeneralistConfig:
     """Every setting of one generalist run.
 
     :param seed: seeds numpy, torch, the scenes, the environments and the evaluation
     :param demo_scenes: oracle-driven scenes for behaviour cloning
-    :param dagger_rounds: DAgger rounds after behaviour cloning
+    :param dagger_rounds: DAgger rounds on the whole mix after behaviour cloning
+    :param dagger_phases: then these :class:`DaggerPhase` s, in order, each on a mix of its own
     :param dagger_episodes: policy episodes per DAgger round
     :param dagger_label_every: the oracle labels every k-th visited state
     :param label_suffix_steps: each label's plan adds its next this many moves as pairs
@@ -92,7 +154,8 @@ class GeneralistConfig:
     :param dagger_epochs: epochs of each refit
     :param bc_learning_rate: Adam learning rate of the supervised fits
     :param bc_batch: minibatch size of the supervised fits
-    :param a2c_steps: environment steps of A2C fine-tuning (0 skips it)
+    :param a2c_steps: environment steps of A2C fine-tuning (0, the default, skips it: on the
+        full mix it did not improve on the warm start)
     :param a2c_learning_rate: RMSprop learning rate of fine-tuning
     :param a2c_imitation_coef: weight of one cross-entropy step on a minibatch of the oracle's
         pairs after each A2C update (:class:`~rlslm_ros.training.teacher.DemoReplay`); 0 is plain
@@ -133,7 +196,8 @@ class GeneralistConfig:
 
     seed: int = 0
     demo_scenes: int = 2500
-    dagger_rounds: int = 6
+    dagger_rounds: int = 4
+    dagger_phases: tuple[DaggerPhase, ...] = DEFAULT_DAGGER_PHASES
     dagger_episodes: int = 350
     dagger_label_every: int = 3
     label_suffix_steps: int = 3
@@ -142,7 +206,7 @@ class GeneralistConfig:
     dagger_epochs: int = 8
     bc_learning_rate: float = 1e-3
     bc_batch: int = 512
-    a2c_steps: int = 10_000
+    a2c_steps: int = 0
     a2c_learning_rate: float = 5e-5
     a2c_imitation_coef: float = 1.0
     n_envs: int = 2
@@ -168,7 +232,10 @@ class GeneralistConfig:
     resume_from: str = ""
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready settings."""
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
+        out = {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
+        out["dagger_phases"] = [{k: list(v) if isinstance(v, tuple) else v for k, v in phase.items()}
+                                for phase in out["dagger_phases"]]
+        return out
 
     def with_overrides(self, overrides: dict[str, Any]) -> GeneralistConfig:
         """A copy with fields replaced, each value checked against the field's type.
@@ -181,7 +248,13 @@ class GeneralistConfig:
             if key not in fields:
                 raise ValueError(f"unknown generalist setting {key!r}; expected one of {sorted(fields)}")
             current = getattr(self, key)
-            if isinstance(current, tuple):
+            if key == "dagger_phases":
+                if not isinstance(value, (list, tuple)):
+                    raise ValueError(f"setting 'dagger_phases' expects a list of phases, got {value!r}")
+                value = tuple(p if isinstance(p, DaggerPhase) else DaggerPhase.from_dict(p) for p in value)
+                for phase in value:
+                    self.with_overrides(phase.settings()).scene_mix()  # each phase's settings are checked here
+            elif isinstance(current, tuple):
                 if not isinstance(value, (list, tuple)) or not all(isinstance(v, (int, float)) for v in value):
                     raise ValueError(f"setting {key!r} expects a list of numbers, got {value!r}")
                 value = tuple(float(v) for v in value)
@@ -565,45 +638,52 @@ def train_generalist(cfg: GeneralistConfig, out_dir: str | Path, command: str = 
         training_rows.append({"stage": "bc", "pairs": len(xs), "loss": loss, "accuracy": acc,
                               "wall_s": time.time() - started})
 
-    # 3. DAgger
+    # 3. DAgger: the rounds on the whole mix, then each phase's on its own
     value_x: list[np.ndarray] = []
     value_y: list[np.ndarray] = []
-    for rnd in range(cfg.dagger_rounds):
-        explorer = _Explorer(GeneralistPolicy(model, GeneralistObservation(params=slm_params), source="dagger"), rng)
-        label_jobs: list[_LabelJob] = []
-        with tqdm(total=cfg.dagger_episodes, desc=f"DAgger round {rnd + 1}/{cfg.dagger_rounds}", unit="ep",
-                  disable=not progress) as bar:
-            for _ in range(cfg.dagger_episodes):
-                seed, next_seed = next_seed, next_seed + 1
-                scene_job = cfg.scene_job(seed, sigmas.sample(rng), mix)
-                ep_env = scene_job.env()
-                episode = run_episode(ep_env, explorer, seed=seed % 2**31, options={"sigma": scene_job.sigma},
-                                      max_steps=cfg.dagger_max_steps, keep_observations=True)
-                label_jobs.append(_LabelJob(
-                    **{f.name: getattr(scene_job, f.name) for f in dataclasses.fields(scene_job)},
-                    actions=tuple(int(a) for a in episode.actions),
-                    label_steps=tuple(range(0, episode.steps, cfg.dagger_label_every)),
-                    suffix_steps=cfg.label_suffix_steps,
-                ))
-                if episode.finished:  # only finished episodes have true returns
-                    value_x.append(np.asarray(episode.observations, np.float32))
-                    value_y.append(_discounted(episode.rewards, cfg.gamma))
-                bar.update(1)
-        labelled = _run_jobs(_label_job, label_jobs, cfg, ray_address, "oracle labels", "episode", progress)
-        new_x = [p[0] for p in labelled if len(p[1])]
-        new_y = [p[1] for p in labelled if len(p[1])]
-        if new_x:
-            xs = np.concatenate([xs, *new_x])
-            ys = np.concatenate([ys, *new_y])
-        _save_pairs(out, xs, ys, next_seed)
-        loss, acc = _fit_actor(policy, xs, ys, cfg.dagger_epochs, cfg, actor_opt, generator)
-        mse = _fit_critic(policy, np.concatenate(value_x), np.concatenate(value_y), cfg.dagger_epochs, cfg,
-                          critic_opt, generator) if value_x else math.nan
-        log(f"[dagger {rnd + 1}] {len(xs)} pairs, loss {loss:.3f}, accuracy {acc:.3f}, critic mse {mse:.1f}")
-        writer.add_scalar("dagger/accuracy", acc, rnd + 1)
-        writer.add_scalar("dagger/critic_mse", mse, rnd + 1)
-        training_rows.append({"stage": f"dagger{rnd + 1}", "pairs": len(xs), "loss": loss, "accuracy": acc,
-                              "critic_mse": mse, "wall_s": time.time() - started})
+    blocks = [("dagger", cfg.dagger_rounds, cfg)]
+    blocks += [(phase.name, phase.rounds, cfg.with_overrides(phase.settings())) for phase in cfg.dagger_phases]
+    for block, rounds, block_cfg in blocks:
+        block_mix, block_sigmas = block_cfg.scene_mix(), block_cfg.sigma_distribution()
+        for rnd in range(rounds):
+            explorer = _Explorer(GeneralistPolicy(model, GeneralistObservation(params=slm_params), source="dagger"),
+                                 rng)
+            label_jobs: list[_LabelJob] = []
+            with tqdm(total=block_cfg.dagger_episodes, desc=f"{block} round {rnd + 1}/{rounds}", unit="ep",
+                      disable=not progress) as bar:
+                for _ in range(block_cfg.dagger_episodes):
+                    seed, next_seed = next_seed, next_seed + 1
+                    scene_job = block_cfg.scene_job(seed, block_sigmas.sample(rng), block_mix)
+                    ep_env = scene_job.env()
+                    episode = run_episode(ep_env, explorer, seed=seed % 2**31, options={"sigma": scene_job.sigma},
+                                          max_steps=cfg.dagger_max_steps, keep_observations=True)
+                    label_jobs.append(_LabelJob(
+                        **{f.name: getattr(scene_job, f.name) for f in dataclasses.fields(scene_job)},
+                        actions=tuple(int(a) for a in episode.actions),
+                        label_steps=tuple(range(0, episode.steps, cfg.dagger_label_every)),
+                        suffix_steps=cfg.label_suffix_steps,
+                    ))
+                    if episode.finished:  # only finished episodes have true returns
+                        value_x.append(np.asarray(episode.observations, np.float32))
+                        value_y.append(_discounted(episode.rewards, cfg.gamma))
+                    bar.update(1)
+            labelled = _run_jobs(_label_job, label_jobs, cfg, ray_address, "oracle labels", "episode", progress)
+            new_x = [p[0] for p in labelled if len(p[1])]
+            new_y = [p[1] for p in labelled if len(p[1])]
+            if new_x:
+                xs = np.concatenate([xs, *new_x])
+                ys = np.concatenate([ys, *new_y])
+            _save_pairs(out, xs, ys, next_seed)
+            loss, acc = _fit_actor(policy, xs, ys, cfg.dagger_epochs, cfg, actor_opt, generator)
+            mse = _fit_critic(policy, np.concatenate(value_x), np.concatenate(value_y), cfg.dagger_epochs, cfg,
+                              critic_opt, generator) if value_x else math.nan
+            stage = f"{block}{rnd + 1}"
+            log(f"[{stage}] {len(xs)} pairs, loss {loss:.3f}, accuracy {acc:.3f}, critic mse {mse:.1f} "
+                f"({(time.time() - started) / 60:.1f} min)")
+            writer.add_scalar(f"{block}/accuracy", acc, rnd + 1)
+            writer.add_scalar(f"{block}/critic_mse", mse, rnd + 1)
+            training_rows.append({"stage": stage, "pairs": len(xs), "loss": loss, "accuracy": acc,
+                                  "critic_mse": mse, "wall_s": time.time() - started})
     keep_if_best("warm_start", 0)
     warm_wall_s = time.time() - started
 
@@ -654,7 +734,7 @@ def train_generalist(cfg: GeneralistConfig, out_dir: str | Path, command: str = 
         "validation": {f"{s:g}": v for s, v in best.get("summaries", {}).items()},
         "a2c_steps": cfg.a2c_steps,
         "oracle_demonstration_scenes": cfg.demo_scenes,
-        "dagger_episodes": cfg.dagger_rounds * cfg.dagger_episodes,
+        "dagger_episodes": sum(rounds * block_cfg.dagger_episodes for _, rounds, block_cfg in blocks),
         "pairs": int(len(xs)),
         "oracle_backend": f"ray {ray_address}" if ray_address is not None else f"{cfg.workers} processes",
         "warm_start_wall_time_s": round(warm_wall_s, 1),
