@@ -22,7 +22,8 @@ invariance: on ``--invariance-scenes`` building scenes, the same scene translate
 must give the same path, moved. Timing is perf/bench_inference.py's.
 
     .venv/bin/python perf/bench_policy.py [--model models/rlslm_generalist.zip] [--scenes 500]
-        [--buildings 240] [--sigmas 0.5,1,2] [--out runs/bench_policy.json] [--update-manifest]
+        [--buildings 240] [--sigmas 0.5,1,2] [--suites buildings,hrsc,...] [--out runs/bench_policy.json]
+        [--update-manifest]
 """
 
 from __future__ import annotations
@@ -98,6 +99,7 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2, help="processes for oracle planning")
     parser.add_argument("--out", type=Path, default=Path("runs/bench_policy.json"))
     parser.add_argument("--update-manifest", action="store_true", help="write the figures into the model's manifest")
+    parser.add_argument("--suites", default="", help="comma-separated suites to run (default: all, and invariance)")
     args = parser.parse_args()
     bench_sigmas = tuple(float(v) for v in args.sigmas.split(",") if v.strip())
     model_path = args.model or resource_path(DEFAULT_MODEL)
@@ -118,6 +120,14 @@ def main() -> None:
         "walking": (building_suite(args.walking_scenes, EVAL_SEEDS.start + WALKING_SEED_OFFSET, cfg=walking),
                     WALKING_SIGMAS),
     }
+    chosen = [v.strip() for v in args.suites.split(",") if v.strip()]
+    unknown = sorted(set(chosen) - set(suites) - {"invariance"})
+    if unknown:
+        parser.error(f"unknown suites {unknown}; expected some of {sorted(suites) + ['invariance']}")
+    if chosen and args.update_manifest:
+        parser.error("--update-manifest records the whole benchmark; it cannot take --suites")
+    if chosen:
+        suites = {name: suite for name, suite in suites.items() if name in chosen}
     results: dict[str, dict] = {}
     started = time.time()
     for name, (scenes, sigmas) in suites.items():
@@ -133,7 +143,8 @@ def main() -> None:
                   f"map/person collisions {summ['map_collisions']}/{summ['person_collisions']}  "
                   f"clear of 0.45 m {summ['no_intimate_rate']:6.1%}  cost x{summ['cost_ratio']:.3f}  "
                   f"discomfort x{summ['discomfort_ratio']:.3f}  pass in front {summ['pass_in_front']}", flush=True)
-    moved = invariance(policy, building_suite(args.invariance_scenes, kinds=BUILDING_KINDS), 2.0)
+    moved = {} if chosen and "invariance" not in chosen else invariance(
+        policy, building_suite(args.invariance_scenes, kinds=BUILDING_KINDS), 2.0)
     for move, share in moved.items():
         print(f"  invariance, {move}: {share:.0%} of {args.invariance_scenes} paths the same, moved", flush=True)
     report = {"model": _display_path(model_path), "suites": results, "invariance": moved,

@@ -19,7 +19,8 @@ from rlslm_ros.training.generalist import GeneralistConfig
 
 TINY = [
     "--set", "demo_scenes=12", "--set", "dagger_rounds=1", "--set", "dagger_episodes=4", "--set", "bc_epochs=2",
-    "--set", "dagger_epochs=1", "--set", "eval_scenes=3", "--set", "eval_sigmas=[1.0]", "--set", "eval_every=100",
+    "--set", "dagger_epochs=1", "--set", "refit_epochs=1", "--set", "eval_scenes=3", "--set", "eval_sigmas=[1.0]",
+    "--set", "eval_every=100",
     "--set", "workers=1", "--set", "n_envs=2", "--steps", "200", "--no-progress",
     "--set", "dagger_phases=[{name: hrsc, rounds: 1, dagger_episodes: 2, kind_weights: [0, 0, 0, 0, 0, 1], "
              "moving_share: 0.0, crossing_share: 0.0}]",
@@ -43,7 +44,8 @@ def test_tiny_generalist_run_writes_its_folder(tiny_run):
     assert manifest["obs_size"] == GeneralistObservation().size
     assert manifest["best_checkpoint"]["stage"] in {"warm_start", "a2c", "a2c_final"}
     stages = [line.split(",")[0] for line in (tiny_run / "training.csv").read_text().splitlines()[1:]]
-    assert stages == ["bc", "dagger1", "hrsc1"]  # the first rounds on the whole mix, then the phase's
+    # the first rounds on the whole mix, then the phase's, then the refit from the initial weights
+    assert stages == ["bc", "dagger1", "hrsc1", "refit"]
     assert manifest["dagger_episodes"] == 4 + 2
 
 

@@ -18,10 +18,14 @@ walking persons and CrowdNav-style crossings; 0-12 persons):
    state (the episode replayed to that state, crowd included), labels what it would do there,
    and the next ``label_suffix_steps`` moves of its plan add pairs near the policy's own states.
    The actor is refitted on all pairs so far, and the critic on the discounted returns of those
-   episodes, so that fine-tuning starts from a critic that knows the task.
-4. **A2C fine-tuning.** SB3's A2C, with its RMSprop optimiser, trains on ``n_envs`` SubprocVecEnv
-   copies of the generalist environment (training scenes, sigma drawn per episode). After every
-   A2C update, one cross-entropy step on a minibatch of the oracle's pairs (weight
+   episodes, so that fine-tuning starts from a critic that knows the task. After
+   ``dagger_rounds`` rounds on the whole mix come the ``dagger_phases`` (:class:`DaggerPhase`),
+   each with rounds on a mix of its own: by default buildings with sigma leaning large, then
+   free space with most scenes HRSC-like. Last, the actor starts again from its initial weights
+   and is fitted on all the pairs for ``refit_epochs`` epochs.
+4. **A2C fine-tuning** (off unless ``a2c_steps`` > 0). SB3's A2C, with its RMSprop optimiser,
+   trains on ``n_envs`` SubprocVecEnv copies of the generalist environment (training scenes,
+   sigma drawn per episode). After every A2C update, one cross-entropy step on a minibatch of the oracle's pairs (weight
    ``a2c_imitation_coef``) keeps it from forgetting the warm start. It is evaluated on held-out
    validation scenes every ``eval_every`` steps. The best checkpoint of the whole run, the warm
    start included, is kept.
@@ -66,7 +70,7 @@ from rlslm_ros.planning.scoring import oracle_plans, score_policy
 from rlslm_ros.training.scene_mix import SceneMix, mix_scene
 from rlslm_ros.training.teacher import DemoReplay, teacher_a2c_class
 
-__all__ = ["GeneralistConfig", "train_generalist", "generalist_score"]
+__all__ = ["GeneralistConfig", "DaggerPhase", "DEFAULT_DAGGER_PHASES", "train_generalist", "generalist_score"]
 
 PAPER_NET_ARCH = (64, 128, 256, 128, 64)
 # Training scenes are numbered from here on: the demonstrations', then DAgger's, then A2C's.
@@ -152,6 +156,9 @@ class GeneralistConfig:
     :param dagger_max_steps: an aborted DAgger episode stops after this many steps
     :param bc_epochs: epochs of the first fit
     :param dagger_epochs: epochs of each refit
+    :param refit_epochs: after the last DAgger round, the actor starts again from its initial
+        weights and is fitted on all the pairs for this many epochs (0 skips it): the refits of
+        the rounds, each a few epochs on the growing set, leave it under-fitted
     :param bc_learning_rate: Adam learning rate of the supervised fits
     :param bc_batch: minibatch size of the supervised fits
     :param a2c_steps: environment steps of A2C fine-tuning (0, the default, skips it: on the
@@ -204,6 +211,7 @@ class GeneralistConfig:
     dagger_max_steps: int = 150
     bc_epochs: int = 15
     dagger_epochs: int = 8
+    refit_epochs: int = 45
     bc_learning_rate: float = 1e-3
     bc_batch: int = 512
     a2c_steps: int = 0
@@ -593,6 +601,7 @@ def train_generalist(cfg: GeneralistConfig, out_dir: str | Path, command: str = 
         device=cfg.device, verbose=0, tensorboard_log=str(out / "tb"), teacher_coef=cfg.a2c_imitation_coef,
     )
     policy = model.policy
+    initial_actor = {k: v.clone() for k, v in policy.state_dict().items() if _is_actor(k)}
     actor_params = [p for n, p in policy.named_parameters() if not n.startswith("value_net")]
     actor_opt = torch.optim.Adam(actor_params, lr=cfg.bc_learning_rate)
     critic_opt = torch.optim.Adam(policy.parameters(), lr=cfg.bc_learning_rate)
@@ -684,6 +693,14 @@ def train_generalist(cfg: GeneralistConfig, out_dir: str | Path, command: str = 
             writer.add_scalar(f"{block}/critic_mse", mse, rnd + 1)
             training_rows.append({"stage": stage, "pairs": len(xs), "loss": loss, "accuracy": acc,
                                   "critic_mse": mse, "wall_s": time.time() - started})
+    if cfg.refit_epochs > 0 and any(rounds > 0 for _, rounds, _ in blocks):
+        policy.load_state_dict(initial_actor, strict=False)
+        loss, acc = _fit_actor(policy, xs, ys, cfg.refit_epochs, cfg, torch.optim.Adam(actor_params,
+                               lr=cfg.bc_learning_rate), generator)
+        log(f"[refit] {len(xs)} pairs, {cfg.refit_epochs} epochs from the initial weights: loss {loss:.3f}, "
+            f"accuracy {acc:.3f} ({(time.time() - started) / 60:.1f} min)")
+        training_rows.append({"stage": "refit", "pairs": len(xs), "loss": loss, "accuracy": acc,
+                              "wall_s": time.time() - started})
     keep_if_best("warm_start", 0)
     warm_wall_s = time.time() - started
 
@@ -745,6 +762,11 @@ def train_generalist(cfg: GeneralistConfig, out_dir: str | Path, command: str = 
     log(f"[done] best checkpoint: {best['stage']} (score {best['score']:.3f}); "
         f"{wall_s / 60:.1f} min -> {out / 'model.zip'}")
     return out / "model.zip"
+
+
+def _is_actor(name: str) -> bool:
+    """Whether a parameter of SB3's ActorCriticPolicy belongs to the actor (its own layers and the action head)."""
+    return name.startswith(("mlp_extractor.policy_net", "action_net"))
 
 
 def _save_pairs(out: Path, xs: np.ndarray, ys: np.ndarray, next_dagger_seed: int) -> None:
