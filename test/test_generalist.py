@@ -122,7 +122,7 @@ def test_dagger_phases_come_from_yaml_and_are_checked():
         {"name": "free", "rounds": 2, "kind_weights": [0, 0, 0, 0, 0, 1], "crossing_share": 0.0}]})
     (phase,) = cfg.dagger_phases
     assert phase.rounds == 2 and phase.kind_weights == (0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
-    phase_mix = cfg.with_overrides(phase.settings()).scene_mix()
+    phase_mix = cfg.for_phase(phase).scene_mix()
     assert phase_mix.crossing_share == 0.0 and phase_mix.building.kind_weights[:5] == (0.0,) * 5
     assert phase_mix.moving_share == cfg.scene_mix().moving_share  # a setting it leaves keeps the run's
     # the manifest's config reads back as the same settings

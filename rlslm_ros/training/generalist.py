@@ -25,10 +25,10 @@ walking persons and CrowdNav-style crossings; 0-12 persons):
    and is fitted on all the pairs for ``refit_epochs`` epochs.
 4. **A2C fine-tuning** (off unless ``a2c_steps`` > 0). SB3's A2C, with its RMSprop optimiser,
    trains on ``n_envs`` SubprocVecEnv copies of the generalist environment (training scenes,
-   sigma drawn per episode). After every A2C update, one cross-entropy step on a minibatch of the oracle's pairs (weight
-   ``a2c_imitation_coef``) keeps it from forgetting the warm start. It is evaluated on held-out
-   validation scenes every ``eval_every`` steps. The best checkpoint of the whole run, the warm
-   start included, is kept.
+   sigma drawn per episode). After every A2C update, one cross-entropy step on a minibatch of
+   the oracle's pairs (weight ``a2c_imitation_coef``) keeps it from forgetting the warm start.
+   It is evaluated on held-out validation scenes every ``eval_every`` steps. The best checkpoint
+   of the whole run, the warm start included, is kept.
 
 The oracle stages run in a process pool (``workers``) or on a Ray cluster (``ray_address``):
 each job names its scene by seed, so only seeds, sigmas and actions travel. The validation scenes
@@ -240,9 +240,11 @@ class GeneralistConfig:
     resume_from: str = ""
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready settings."""
-        out = {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
-        out["dagger_phases"] = [{k: list(v) if isinstance(v, tuple) else v for k, v in phase.items()}
-                                for phase in out["dagger_phases"]]
+        def plain(values: dict[str, Any]) -> dict[str, Any]:
+            return {k: list(v) if isinstance(v, tuple) else v for k, v in values.items()}
+
+        out = plain(dataclasses.asdict(self))
+        out["dagger_phases"] = [plain(phase) for phase in out["dagger_phases"]]
         return out
 
     def with_overrides(self, overrides: dict[str, Any]) -> GeneralistConfig:
@@ -261,7 +263,7 @@ class GeneralistConfig:
                     raise ValueError(f"setting 'dagger_phases' expects a list of phases, got {value!r}")
                 value = tuple(p if isinstance(p, DaggerPhase) else DaggerPhase.from_dict(p) for p in value)
                 for phase in value:
-                    self.with_overrides(phase.settings()).scene_mix()  # each phase's settings are checked here
+                    self.for_phase(phase).scene_mix()  # each phase's settings are checked here
             elif isinstance(current, tuple):
                 if not isinstance(value, (list, tuple)) or not all(isinstance(v, (int, float)) for v in value):
                     raise ValueError(f"setting {key!r} expects a list of numbers, got {value!r}")
@@ -279,6 +281,10 @@ class GeneralistConfig:
                 value = float(value)
             changes[key] = value
         return dataclasses.replace(self, **changes)
+
+    def for_phase(self, phase: DaggerPhase) -> GeneralistConfig:
+        """The settings of ``phase``'s rounds: these, with the phase's own in place of the run's."""
+        return self.with_overrides(phase.settings())
 
     def __post_init__(self) -> None:
         SLMParams.variant(self.slm_variant)  # a bad name fails here, before any work
@@ -602,7 +608,7 @@ def train_generalist(cfg: GeneralistConfig, out_dir: str | Path, command: str = 
     )
     policy = model.policy
     initial_actor = {k: v.clone() for k, v in policy.state_dict().items() if _is_actor(k)}
-    actor_params = [p for n, p in policy.named_parameters() if not n.startswith("value_net")]
+    actor_params = [p for n, p in policy.named_parameters() if _is_actor(n)]
     actor_opt = torch.optim.Adam(actor_params, lr=cfg.bc_learning_rate)
     critic_opt = torch.optim.Adam(policy.parameters(), lr=cfg.bc_learning_rate)
     evaluator = _Evaluator(cfg, ray_address)
@@ -651,7 +657,7 @@ def train_generalist(cfg: GeneralistConfig, out_dir: str | Path, command: str = 
     value_x: list[np.ndarray] = []
     value_y: list[np.ndarray] = []
     blocks = [("dagger", cfg.dagger_rounds, cfg)]
-    blocks += [(phase.name, phase.rounds, cfg.with_overrides(phase.settings())) for phase in cfg.dagger_phases]
+    blocks += [(phase.name, phase.rounds, cfg.for_phase(phase)) for phase in cfg.dagger_phases]
     for block, rounds, block_cfg in blocks:
         block_mix, block_sigmas = block_cfg.scene_mix(), block_cfg.sigma_distribution()
         for rnd in range(rounds):
