@@ -132,11 +132,10 @@ class DaggerPhase:
 
 
 # After the first rounds on the whole mix: buildings only, sigma leaning large (where paths bend
-# most for comfort) and some persons walking (without them the walking scenes regress), then free
-# space with most scenes HRSC-like (the person on the line facing across it, where the side of the
-# pass matters most).
+# most for comfort), then free space with most scenes HRSC-like (the person on the line facing
+# across it, where the side of the pass matters most).
 DEFAULT_DAGGER_PHASES = (
-    DaggerPhase("buildings", 2, kind_weights=(1.0, 1.5, 1.5, 1.0, 1.0, 0.0), moving_share=0.3, crossing_share=0.0,
+    DaggerPhase("buildings", 2, kind_weights=(1.0, 1.5, 1.5, 1.0, 1.0, 0.0), moving_share=0.0, crossing_share=0.0,
                 sigma_dense_share=0.3),
     DaggerPhase("hrsc", 3, kind_weights=(0.0, 0.0, 0.0, 0.0, 0.0, 1.0), moving_share=0.0, crossing_share=0.0,
                 hrsc_like_share=0.8),
@@ -203,7 +202,7 @@ class GeneralistConfig:
     """
 
     seed: int = 0
-    demo_scenes: int = 2000
+    demo_scenes: int = 2500
     dagger_rounds: int = 4
     dagger_phases: tuple[DaggerPhase, ...] = DEFAULT_DAGGER_PHASES
     dagger_episodes: int = 350
@@ -211,7 +210,7 @@ class GeneralistConfig:
     label_suffix_steps: int = 3
     dagger_max_steps: int = 150
     bc_epochs: int = 15
-    dagger_epochs: int = 5
+    dagger_epochs: int = 8
     refit_epochs: int = 45
     bc_learning_rate: float = 1e-3
     bc_batch: int = 512
