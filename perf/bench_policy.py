@@ -32,6 +32,7 @@ import argparse
 import dataclasses
 import json
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -102,23 +103,22 @@ def main() -> None:
     parser.add_argument("--suites", default="", help="comma-separated suites to run (default: all, and invariance)")
     args = parser.parse_args()
     bench_sigmas = tuple(float(v) for v in args.sigmas.split(",") if v.strip())
-    model_path = args.model or resource_path(DEFAULT_MODEL)
-    policy = GeneralistPolicy.load(model_path)
     near = dataclasses.replace(BuildingConfig(), near_wall_share=1.0)
     walking = dataclasses.replace(BuildingConfig(), moving_share=1.0)
-    suites: dict[str, tuple[list, tuple[float, ...]]] = {
-        "held_out": ([random_scene(EVAL_SEEDS.start + i) for i in range(args.scenes)], bench_sigmas),
-        "single": (single_suite(), bench_sigmas),
-        "multi": (multi_suite(), bench_sigmas),
-        "hrsc": (hrsc_suite(), bench_sigmas),
-        "crowd_10_12": ([random_scene(EVAL_SEEDS.start + CROWD_SEED_OFFSET + i,
-                                      SceneConfig(min_persons=10, max_persons=12))
-                         for i in range(args.crowd_scenes)], (1.0,)),
-        "buildings": (building_suite(args.buildings, kinds=BUILDING_KINDS), BUILDING_SIGMAS),
-        "near_walls": (building_suite(args.near_wall_scenes, EVAL_SEEDS.start + NEAR_WALL_SEED_OFFSET,
-                                      kinds=("room_near_walls",), cfg=near), NEAR_WALL_SIGMAS),
-        "walking": (building_suite(args.walking_scenes, EVAL_SEEDS.start + WALKING_SEED_OFFSET, cfg=walking),
-                    WALKING_SIGMAS),
+    # Each suite's scenes are built only when it runs (the building suites take seconds to draw).
+    suites: dict[str, tuple[Callable[[], list], tuple[float, ...]]] = {
+        "held_out": (lambda: [random_scene(EVAL_SEEDS.start + i) for i in range(args.scenes)], bench_sigmas),
+        "single": (single_suite, bench_sigmas),
+        "multi": (multi_suite, bench_sigmas),
+        "hrsc": (hrsc_suite, bench_sigmas),
+        "crowd_10_12": (lambda: [random_scene(EVAL_SEEDS.start + CROWD_SEED_OFFSET + i,
+                                              SceneConfig(min_persons=10, max_persons=12))
+                                 for i in range(args.crowd_scenes)], (1.0,)),
+        "buildings": (lambda: building_suite(args.buildings, kinds=BUILDING_KINDS), BUILDING_SIGMAS),
+        "near_walls": (lambda: building_suite(args.near_wall_scenes, EVAL_SEEDS.start + NEAR_WALL_SEED_OFFSET,
+                                              kinds=("room_near_walls",), cfg=near), NEAR_WALL_SIGMAS),
+        "walking": (lambda: building_suite(args.walking_scenes, EVAL_SEEDS.start + WALKING_SEED_OFFSET,
+                                           cfg=walking), WALKING_SIGMAS),
     }
     chosen = [v.strip() for v in args.suites.split(",") if v.strip()]
     unknown = sorted(set(chosen) - set(suites) - {"invariance"})
@@ -128,9 +128,12 @@ def main() -> None:
         parser.error("--update-manifest records the whole benchmark; it cannot take --suites")
     if chosen:
         suites = {name: suite for name, suite in suites.items() if name in chosen}
+    model_path = args.model or resource_path(DEFAULT_MODEL)
+    policy = GeneralistPolicy.load(model_path)
     results: dict[str, dict] = {}
     started = time.time()
-    for name, (scenes, sigmas) in suites.items():
+    for name, (build, sigmas) in suites.items():
+        scenes = build()
         oracle = oracle_plans(scenes, sigmas, workers=args.workers, obs_mode=policy.obs_mode)
         scores = score_policy(policy, scenes, sigmas, oracle, obs_mode=policy.obs_mode)
         results[name] = {}
