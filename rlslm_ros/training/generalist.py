@@ -22,7 +22,8 @@ walking persons and CrowdNav-style crossings; 0-12 persons):
    ``dagger_rounds`` rounds on the whole mix come the ``dagger_phases`` (:class:`DaggerPhase`),
    each with rounds on a mix of its own: by default buildings with sigma leaning large, then
    free space with most scenes HRSC-like. Last, the actor starts again from its initial weights
-   and is fitted on all the pairs for ``refit_epochs`` epochs.
+   and is fitted on all the pairs for ``refit_epochs`` epochs (so the last round's own refit is
+   skipped: it would be discarded).
 4. **A2C fine-tuning** (off unless ``a2c_steps`` > 0). SB3's A2C, with its RMSprop optimiser,
    trains on ``n_envs`` SubprocVecEnv copies of the generalist environment (training scenes,
    sigma drawn per episode). After every A2C update, one cross-entropy step on a minibatch of
@@ -30,8 +31,10 @@ walking persons and CrowdNav-style crossings; 0-12 persons):
    It is evaluated on held-out validation scenes every ``eval_every`` steps. The best checkpoint
    of the whole run, the warm start included, is kept.
 
-The oracle stages run in a process pool (``workers``) or on a Ray cluster (``ray_address``):
-each job names its scene by seed, so only seeds, sigmas and actions travel. The validation scenes
+The oracle stages run in one process pool (``workers``) kept for the whole run, or on a Ray
+cluster (``ray_address``), through a :class:`~rlslm_ros.core.parallel.JobRunner`: each DAgger
+episode goes to the oracle as soon as it ends, so the labelling overlaps the round's rollouts.
+Each job names its scene by seed, so only seeds, sigmas and actions travel. The validation scenes
 come from ``VALIDATION_SEEDS``, and the benchmark's test scenes from ``EVAL_SEEDS``; training
 never draws from either.
 """
@@ -61,7 +64,7 @@ from rlslm_ros.core.episode import run_episode
 from rlslm_ros.core.features import PAPER_SIGMA_MAX, SIGMA_MAX, GeneralistObservation, SigmaDistribution
 from rlslm_ros.core.generalist import GeneralistPolicy
 from rlslm_ros.core.model_files import GENERALIST_FORMAT, write_manifest
-from rlslm_ros.core.parallel import map_jobs
+from rlslm_ros.core.parallel import JobRunner
 from rlslm_ros.core.params import SLMParams
 from rlslm_ros.core.policy import Policy
 from rlslm_ros.core.random_scenes import TRAIN_SEEDS, VALIDATION_SEEDS, SceneConfig
@@ -230,7 +233,7 @@ class GeneralistConfig:
     kind_weights: tuple[float, ...] = (1.0, 1.5, 1.5, 1.0, 1.0, 2.0)
     moving_share: float = 0.35
     crossing_share: float = 0.25
-    oracle_max_expansions: int = 100_000
+    oracle_max_expansions: int = 50_000
     oracle_fallback_weight: float = 2.0
     eval_scenes: int = 48
     eval_sigmas: tuple[float, ...] = (0.5, 2.0, 8.0)
@@ -414,13 +417,41 @@ def _label_job(job: _LabelJob) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(xs, np.float32), np.asarray(ys, np.int64)
 
 
-def _run_jobs(fn: Any, jobs: list, cfg: GeneralistConfig, ray_address: str | None, desc: str, unit: str,
-              progress: bool = True) -> list:
+def _gather(runner: JobRunner, total: int, desc: str, unit: str, progress: bool = True) -> list:
+    """The results of the jobs submitted to ``runner`` (``total`` of them), under a progress bar."""
     from tqdm.auto import tqdm
 
-    with tqdm(total=len(jobs), desc=desc, unit=unit, disable=not progress) as bar:
-        return map_jobs(fn, jobs, workers=cfg.workers, ray_address=ray_address,
-                        on_result=lambda i, r: bar.update(1))
+    with tqdm(total=total, desc=desc, unit=unit, disable=not progress) as bar:
+        return runner.gather(on_result=lambda i, r: bar.update(1))
+
+
+def _dagger_round(runner: JobRunner, explorer: _Explorer, block_cfg: GeneralistConfig, cfg: GeneralistConfig,
+                  mix: SceneMix, sigmas: SigmaDistribution, seeds: range, rng: np.random.Generator, desc: str,
+                  progress: bool) -> tuple[list, list[tuple[np.ndarray, np.ndarray]]]:
+    """One DAgger round: ``explorer`` drives an episode on each scene seed, and each episode goes to
+    the oracle for labels as soon as it ends (the pool labels while the next ones roll out).
+
+    :return: the label jobs' pairs, in seed order, and (observations, discounted returns) of the
+        episodes that finished
+    """
+    from tqdm.auto import tqdm
+
+    values: list[tuple[np.ndarray, np.ndarray]] = []
+    with tqdm(total=len(seeds), desc=desc, unit="ep", disable=not progress) as bar:
+        for seed in seeds:
+            scene_job = block_cfg.scene_job(seed, sigmas.sample(rng), mix)
+            episode = run_episode(scene_job.env(), explorer, seed=seed % 2**31, options={"sigma": scene_job.sigma},
+                                  max_steps=cfg.dagger_max_steps, keep_observations=True)
+            runner.submit(_label_job, _LabelJob(
+                **{f.name: getattr(scene_job, f.name) for f in dataclasses.fields(scene_job)},
+                actions=tuple(int(a) for a in episode.actions),
+                label_steps=tuple(range(0, episode.steps, cfg.dagger_label_every)),
+                suffix_steps=cfg.label_suffix_steps,
+            ))
+            if episode.finished:  # only finished episodes have true returns
+                values.append((np.asarray(episode.observations, np.float32), _discounted(episode.rewards, cfg.gamma)))
+            bar.update(1)
+    return _gather(runner, len(seeds), "oracle labels", "episode", progress), values
 
 
 # --- supervised fits ----------------------------------------------------------------------------
@@ -583,7 +614,6 @@ def train_generalist(cfg: GeneralistConfig, out_dir: str | Path, command: str = 
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
     from torch.utils.tensorboard import SummaryWriter
-    from tqdm.auto import tqdm
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -628,77 +658,72 @@ def train_generalist(cfg: GeneralistConfig, out_dir: str | Path, command: str = 
             model.save(out / "model.zip")
 
     next_seed = TRAIN_SEEDS.start + DAGGER_SEED_OFFSET
-    if cfg.resume_from:
-        # continue a run: its actor and critic, its pairs, and DAgger seeds after its own
-        xs, ys, next_seed, has_actor = _resume(cfg.resume_from, model, log)
-        if not has_actor:  # a run stopped before its first checkpoint: clone its pairs first
+    # One pool for the whole run: DAgger episodes are labelled while the next ones roll out.
+    with JobRunner(cfg.workers, ray_address) as runner:
+        if cfg.resume_from:
+            # continue a run: its actor and critic, its pairs, and DAgger seeds after its own
+            xs, ys, next_seed, has_actor = _resume(cfg.resume_from, model, log)
+            if not has_actor:  # a run stopped before its first checkpoint: clone its pairs first
+                loss, acc = _fit_actor(policy, xs, ys, cfg.bc_epochs, cfg, actor_opt, generator)
+                log(f"[bc] loss {loss:.3f}, accuracy {acc:.3f}")
+                training_rows.append({"stage": "bc", "pairs": len(xs), "loss": loss, "accuracy": acc,
+                                      "wall_s": time.time() - started})
+        else:
+            # 1. demonstrations
+            demo_jobs = [cfg.scene_job(TRAIN_SEEDS.start + i, sigmas.sample(rng), mix) for i in range(cfg.demo_scenes)]
+            for job in demo_jobs:
+                runner.submit(_demo_job, job)
+            pairs = _gather(runner, len(demo_jobs), "oracle demonstrations", "scene", progress)
+            xs = np.concatenate([p[0] for p in pairs])
+            ys = np.concatenate([p[1] for p in pairs])
+            used = sum(len(p[1]) > 0 for p in pairs)
+            log(f"[demo] {len(xs)} pairs from {used} of {cfg.demo_scenes} scenes")
+            _save_pairs(out, xs, ys, next_seed)
+
+            # 2. behaviour cloning
             loss, acc = _fit_actor(policy, xs, ys, cfg.bc_epochs, cfg, actor_opt, generator)
             log(f"[bc] loss {loss:.3f}, accuracy {acc:.3f}")
+            writer.add_scalar("bc/accuracy", acc, 0)
             training_rows.append({"stage": "bc", "pairs": len(xs), "loss": loss, "accuracy": acc,
                                   "wall_s": time.time() - started})
-    else:
-        # 1. demonstrations
-        demo_jobs = [cfg.scene_job(TRAIN_SEEDS.start + i, sigmas.sample(rng), mix) for i in range(cfg.demo_scenes)]
-        pairs = _run_jobs(_demo_job, demo_jobs, cfg, ray_address, "oracle demonstrations", "scene", progress)
-        xs = np.concatenate([p[0] for p in pairs])
-        ys = np.concatenate([p[1] for p in pairs])
-        used = sum(len(p[1]) > 0 for p in pairs)
-        log(f"[demo] {len(xs)} pairs from {used} of {cfg.demo_scenes} scenes")
-        _save_pairs(out, xs, ys, next_seed)
 
-        # 2. behaviour cloning
-        loss, acc = _fit_actor(policy, xs, ys, cfg.bc_epochs, cfg, actor_opt, generator)
-        log(f"[bc] loss {loss:.3f}, accuracy {acc:.3f}")
-        writer.add_scalar("bc/accuracy", acc, 0)
-        training_rows.append({"stage": "bc", "pairs": len(xs), "loss": loss, "accuracy": acc,
-                              "wall_s": time.time() - started})
-
-    # 3. DAgger: the rounds on the whole mix, then each phase's on its own
-    value_x: list[np.ndarray] = []
-    value_y: list[np.ndarray] = []
-    blocks = [("dagger", cfg.dagger_rounds, cfg)]
-    blocks += [(phase.name, phase.rounds, cfg.for_phase(phase)) for phase in cfg.dagger_phases]
-    for block, rounds, block_cfg in blocks:
-        block_mix, block_sigmas = block_cfg.scene_mix(), block_cfg.sigma_distribution()
-        for rnd in range(rounds):
-            explorer = _Explorer(GeneralistPolicy(model, GeneralistObservation(params=slm_params), source="dagger"),
-                                 rng)
-            label_jobs: list[_LabelJob] = []
-            with tqdm(total=block_cfg.dagger_episodes, desc=f"{block} round {rnd + 1}/{rounds}", unit="ep",
-                      disable=not progress) as bar:
-                for _ in range(block_cfg.dagger_episodes):
-                    seed, next_seed = next_seed, next_seed + 1
-                    scene_job = block_cfg.scene_job(seed, block_sigmas.sample(rng), block_mix)
-                    ep_env = scene_job.env()
-                    episode = run_episode(ep_env, explorer, seed=seed % 2**31, options={"sigma": scene_job.sigma},
-                                          max_steps=cfg.dagger_max_steps, keep_observations=True)
-                    label_jobs.append(_LabelJob(
-                        **{f.name: getattr(scene_job, f.name) for f in dataclasses.fields(scene_job)},
-                        actions=tuple(int(a) for a in episode.actions),
-                        label_steps=tuple(range(0, episode.steps, cfg.dagger_label_every)),
-                        suffix_steps=cfg.label_suffix_steps,
-                    ))
-                    if episode.finished:  # only finished episodes have true returns
-                        value_x.append(np.asarray(episode.observations, np.float32))
-                        value_y.append(_discounted(episode.rewards, cfg.gamma))
-                    bar.update(1)
-            labelled = _run_jobs(_label_job, label_jobs, cfg, ray_address, "oracle labels", "episode", progress)
-            new_x = [p[0] for p in labelled if len(p[1])]
-            new_y = [p[1] for p in labelled if len(p[1])]
-            if new_x:
-                xs = np.concatenate([xs, *new_x])
-                ys = np.concatenate([ys, *new_y])
-            _save_pairs(out, xs, ys, next_seed)
-            loss, acc = _fit_actor(policy, xs, ys, cfg.dagger_epochs, cfg, actor_opt, generator)
-            mse = _fit_critic(policy, np.concatenate(value_x), np.concatenate(value_y), cfg.dagger_epochs, cfg,
-                              critic_opt, generator) if value_x else math.nan
-            stage = f"{block}{rnd + 1}"
-            log(f"[{stage}] {len(xs)} pairs, loss {loss:.3f}, accuracy {acc:.3f}, critic mse {mse:.1f} "
-                f"({(time.time() - started) / 60:.1f} min)")
-            writer.add_scalar(f"{block}/accuracy", acc, rnd + 1)
-            writer.add_scalar(f"{block}/critic_mse", mse, rnd + 1)
-            training_rows.append({"stage": stage, "pairs": len(xs), "loss": loss, "accuracy": acc,
-                                  "critic_mse": mse, "wall_s": time.time() - started})
+        # 3. DAgger: the rounds on the whole mix, then each phase's on its own
+        value_x: list[np.ndarray] = []
+        value_y: list[np.ndarray] = []
+        blocks = [("dagger", cfg.dagger_rounds, cfg)]
+        blocks += [(phase.name, phase.rounds, cfg.for_phase(phase)) for phase in cfg.dagger_phases]
+        rounds_left = sum(rounds for _, rounds, _ in blocks)
+        for block, rounds, block_cfg in blocks:
+            block_mix, block_sigmas = block_cfg.scene_mix(), block_cfg.sigma_distribution()
+            for rnd in range(rounds):
+                explorer = _Explorer(GeneralistPolicy(model, GeneralistObservation(params=slm_params), source="dagger"),
+                                     rng)
+                seeds = range(next_seed, next_seed + block_cfg.dagger_episodes)
+                next_seed = seeds.stop
+                labelled, values = _dagger_round(runner, explorer, block_cfg, cfg, block_mix, block_sigmas, seeds, rng,
+                                                 f"{block} round {rnd + 1}/{rounds}", progress)
+                value_x += [v[0] for v in values]
+                value_y += [v[1] for v in values]
+                rounds_left -= 1
+                new_x = [p[0] for p in labelled if len(p[1])]
+                new_y = [p[1] for p in labelled if len(p[1])]
+                if new_x:
+                    xs = np.concatenate([xs, *new_x])
+                    ys = np.concatenate([ys, *new_y])
+                _save_pairs(out, xs, ys, next_seed)
+                if rounds_left == 0 and cfg.refit_epochs > 0:
+                    loss = acc = math.nan  # the refit below starts the actor afresh: this fit would be discarded
+                else:
+                    loss, acc = _fit_actor(policy, xs, ys, cfg.dagger_epochs, cfg, actor_opt, generator)
+                mse = _fit_critic(policy, np.concatenate(value_x), np.concatenate(value_y), cfg.dagger_epochs, cfg,
+                                  critic_opt, generator) if value_x else math.nan
+                stage = f"{block}{rnd + 1}"
+                fit = "actor fit left to the refit" if math.isnan(loss) else f"loss {loss:.3f}, accuracy {acc:.3f}"
+                log(f"[{stage}] {len(xs)} pairs, {fit}, critic mse {mse:.1f} ({(time.time() - started) / 60:.1f} min)")
+                writer.add_scalar(f"{block}/accuracy", acc, rnd + 1)
+                writer.add_scalar(f"{block}/critic_mse", mse, rnd + 1)
+                training_rows.append({"stage": stage, "pairs": len(xs), "loss": loss, "accuracy": acc,
+                                      "critic_mse": mse, "wall_s": time.time() - started})
     if cfg.refit_epochs > 0 and any(rounds > 0 for _, rounds, _ in blocks):
         policy.load_state_dict(initial_actor, strict=False)
         loss, acc = _fit_actor(policy, xs, ys, cfg.refit_epochs, cfg, torch.optim.Adam(actor_params,
