@@ -90,3 +90,7 @@ def test_a_crowded_search_falls_back_to_a_weighted_one():
     strict = OraclePolicy(max_expansions=5000)
     with pytest.raises(RuntimeError, match="gave up after 5000 expansions"):
         run_episode(SocialNavEnv(scene, obs_mode="generalist", sigma=12.0), strict, seed=0)
+    # the weighted search has a cap of its own
+    capped = OraclePolicy(max_expansions=5000, fallback_weight=5.0, fallback_max_expansions=10)
+    with pytest.raises(RuntimeError, match="gave up after 10 expansions"):
+        run_episode(SocialNavEnv(scene, obs_mode="generalist", sigma=12.0), capped, seed=0)

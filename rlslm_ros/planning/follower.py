@@ -238,6 +238,8 @@ class OraclePolicy(Policy):
     :param fallback_weight: when a search gives up (``max_expansions``), search again with the
         heuristic weighted by this (a path at most that factor worse, found much faster); None: no
         second search
+    :param fallback_max_expansions: the second search gives up after this many expansions (0:
+        never; None: ``max_expansions``)
     :param forecast_steps: how far ahead the walking persons are forecast, in multiples of the
         steps the distance to the goal needs at least (beyond it they are held where they are;
         never fewer than :data:`MIN_FORECAST_STEPS`)
@@ -247,12 +249,15 @@ class OraclePolicy(Policy):
 
     def __init__(self, bin_m: float | None = None, max_expansions: int = 0,
                  replan_tolerance_m: float = 1e-6, forecast_steps: float = 3.0,
-                 fallback_weight: float | None = None, walking_margin_m: float = WALKING_MARGIN_M) -> None:
+                 fallback_weight: float | None = None, walking_margin_m: float = WALKING_MARGIN_M,
+                 fallback_max_expansions: int | None = None) -> None:
         self.bin_m = bin_m
         self.forecast_steps = float(forecast_steps)
         self.fallback_weight = fallback_weight
         self.walking_margin_m = float(walking_margin_m)
         self.max_expansions = int(max_expansions)
+        self.fallback_max_expansions = self.max_expansions if fallback_max_expansions is None \
+            else int(fallback_max_expansions)
         self.replan_tolerance_m = float(replan_tolerance_m)
         self.plan: Any = None
         self.info: dict[str, Any] = {}
@@ -261,6 +266,7 @@ class OraclePolicy(Policy):
         self._env: Any = None
         self._track: np.ndarray | None = None
         self._plan_step = 0
+        self._gave_up = False
 
     def reset(self, env: Any) -> None:
         """Plan for ``env``'s current episode.
@@ -274,8 +280,8 @@ class OraclePolicy(Policy):
         self._replan()
         if not self.plan.success:
             name = self._env.scenario.name
-            if self.max_expansions > 0 and self.plan.expanded > self.max_expansions:
-                raise RuntimeError(f"the oracle gave up after {self.max_expansions} expansions in scenario {name!r}")
+            if self._gave_up:
+                raise RuntimeError(f"the oracle gave up after {self.plan.expanded - 1} expansions in scenario {name!r}")
             raise RuntimeError(f"the oracle found no path in scenario {name!r} within the step limit")
         self.info = {"oracle_return": self.plan.return_}
 
@@ -292,19 +298,20 @@ class OraclePolicy(Policy):
             needed = math.ceil(float(base.geodesic.distance_m(base.agent_xy)) / base.task.step_length_m)
             self._track = base.persons_forecast(min(remaining, max(MIN_FORECAST_STEPS,
                                                                    math.ceil(self.forecast_steps * needed))))
-        def plan(weight: float) -> Any:
+        def plan(weight: float, cap: int) -> Any:
             return plan_oracle(
                 base.scenario, sigma=base.sigma, task=dataclasses.replace(base.task, max_steps=remaining),
                 params=base.slm_params, bin_m=self.bin_m, actions=actions, persons_track=self._track,
                 person_collisions=bool(base.person_collisions), start_xy=base.agent_xy if base.steps else None,
-                max_expansions=self.max_expansions, heuristic_weight=weight,
+                max_expansions=cap, heuristic_weight=weight,
                 collision_margin_m=self.walking_margin_m if self._track is not None else COLLISION_MARGIN_M,
             )
 
-        self.plan = plan(1.0)
-        gave_up = self.max_expansions > 0 and self.plan.expanded > self.max_expansions
-        if not self.plan.success and gave_up and self.fallback_weight is not None:
-            self.plan = plan(float(self.fallback_weight))
+        self.plan = plan(1.0, self.max_expansions)
+        self._gave_up = self.max_expansions > 0 and self.plan.expanded > self.max_expansions
+        if not self.plan.success and self._gave_up and self.fallback_weight is not None:
+            self.plan = plan(float(self.fallback_weight), self.fallback_max_expansions)
+            self._gave_up = self.fallback_max_expansions > 0 and self.plan.expanded > self.fallback_max_expansions
             self.fallbacks += 1
         self._plan_step = int(base.steps)
 

@@ -193,8 +193,9 @@ class GeneralistConfig:
     :param oracle_max_expansions: the teacher gives up an optimal search after this many expansions
         (0: never) ...
     :param oracle_fallback_weight: ... and searches again with its heuristic weighted by this (a
-        path at most that factor worse; crowded crossings at large sigma need it). A state it still
-        finds no path from is not labelled
+        path at most that factor worse; crowded crossings at large sigma need it) ...
+    :param oracle_fallback_max_expansions: ... for at most this many expansions (0: never give up).
+        A state it still finds no path from is not labelled
     :param eval_scenes: validation scenes per evaluation
     :param eval_sigmas: sigmas of each evaluation
     :param eval_every: A2C steps between evaluations
@@ -235,6 +236,7 @@ class GeneralistConfig:
     crossing_share: float = 0.25
     oracle_max_expansions: int = 50_000
     oracle_fallback_weight: float = 2.0
+    oracle_fallback_max_expansions: int = 100_000
     eval_scenes: int = 48
     eval_sigmas: tuple[float, ...] = (0.5, 2.0, 8.0)
     eval_every: int = 5_000
@@ -325,7 +327,8 @@ class GeneralistConfig:
     def scene_job(self, scene_seed: int, sigma: float, mix: SceneMix | None = None) -> _SceneJob:
         """The job that names training scene ``scene_seed`` at ``sigma`` for a worker."""
         return _SceneJob(scene_seed, mix if mix is not None else self.scene_mix(), float(sigma), self.slm_params(),
-                         self.oracle_max_expansions, self.oracle_fallback_weight)
+                         self.oracle_max_expansions, self.oracle_fallback_weight,
+                         self.oracle_fallback_max_expansions)
 
 
 # --- the oracle's jobs (module-level: they run in pool workers or on Ray) -------------------------
@@ -340,9 +343,11 @@ class _SceneJob:
     params: SLMParams
     max_expansions: int
     fallback_weight: float
+    fallback_max_expansions: int
 
     def teacher(self) -> OraclePolicy:
-        return OraclePolicy(max_expansions=self.max_expansions, fallback_weight=self.fallback_weight)
+        return OraclePolicy(max_expansions=self.max_expansions, fallback_weight=self.fallback_weight,
+                            fallback_max_expansions=self.fallback_max_expansions)
 
     def env(self) -> SocialNavEnv:
         env = SocialNavEnv(mix_scene(self.scene_seed, self.mix), sigma=self.sigma, obs_mode=OBS_MODE,
