@@ -73,7 +73,7 @@ class JobRunner:
         self._pool: ProcessPoolExecutor | None = None
         self._remote: Any = None
         self._ray_started = False
-        self._pending: list[Any] = []  # futures, Ray refs, or (in process) finished results
+        self._pending: list[Any] = []  # futures, Ray refs, or (in this process) the results
 
     def __enter__(self) -> JobRunner:
         return self
@@ -90,7 +90,7 @@ class JobRunner:
         if self.ray_address is not None:
             self._pending.append(self._ray().remote(fn, job))
         elif self.workers == 1:
-            self._pending.append(_Done(fn(job)))
+            self._pending.append(fn(job))
         else:
             if self._pool is None:
                 ctx = multiprocessing.get_context("spawn")
@@ -123,8 +123,8 @@ class JobRunner:
                 for ref in ready:
                     done(position[ref], ray.get(ref))
         elif self.workers == 1:
-            for k, item in enumerate(pending):
-                done(k, item.result)
+            for k, result in enumerate(pending):
+                done(k, result)
         else:
             position = {fut: k for k, fut in enumerate(pending)}
             for fut in as_completed(position):
@@ -154,15 +154,6 @@ class JobRunner:
                 self._ray_started = True
             self._remote = ray.remote(num_cpus=1)(_call)
         return self._remote
-
-
-class _Done:
-    """A job run in this process: its result, kept for :meth:`JobRunner.gather`."""
-
-    __slots__ = ("result",)
-
-    def __init__(self, result: Any) -> None:
-        self.result = result
 
 
 def map_jobs(
