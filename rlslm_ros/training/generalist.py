@@ -430,21 +430,23 @@ def _gather(runner: JobRunner, total: int, desc: str, unit: str, progress: bool 
         return runner.gather(on_result=lambda i, r: bar.update(1))
 
 
-def _dagger_round(runner: JobRunner, explorer: _Explorer, block_cfg: GeneralistConfig, cfg: GeneralistConfig,
-                  mix: SceneMix, sigmas: SigmaDistribution, seeds: range, rng: np.random.Generator, desc: str,
+def _dagger_round(runner: JobRunner, explorer: _Explorer, cfg: GeneralistConfig, seeds: range,
+                  rng: np.random.Generator, desc: str,
                   progress: bool) -> tuple[list, list[tuple[np.ndarray, np.ndarray]]]:
-    """One DAgger round: ``explorer`` drives an episode on each scene seed, and each episode goes to
-    the oracle for labels as soon as it ends (the pool labels while the next ones roll out).
+    """One DAgger round: ``explorer`` drives an episode on each scene seed of ``cfg``'s mix (a
+    phase's settings, :meth:`GeneralistConfig.for_phase`), and each episode goes to the oracle for
+    labels as soon as it ends (the pool labels while the next ones roll out).
 
     :return: the label jobs' pairs, in seed order, and (observations, discounted returns) of the
         episodes that finished
     """
     from tqdm.auto import tqdm
 
+    mix, sigmas = cfg.scene_mix(), cfg.sigma_distribution()
     values: list[tuple[np.ndarray, np.ndarray]] = []
     with tqdm(total=len(seeds), desc=desc, unit="ep", disable=not progress) as bar:
         for seed in seeds:
-            scene_job = block_cfg.scene_job(seed, sigmas.sample(rng), mix)
+            scene_job = cfg.scene_job(seed, sigmas.sample(rng), mix)
             episode = run_episode(scene_job.env(), explorer, seed=seed % 2**31, options={"sigma": scene_job.sigma},
                                   max_steps=cfg.dagger_max_steps, keep_observations=True)
             runner.submit(_label_job, _LabelJob(
@@ -698,14 +700,14 @@ def train_generalist(cfg: GeneralistConfig, out_dir: str | Path, command: str = 
         blocks = [("dagger", cfg.dagger_rounds, cfg)]
         blocks += [(phase.name, phase.rounds, cfg.for_phase(phase)) for phase in cfg.dagger_phases]
         rounds_left = sum(rounds for _, rounds, _ in blocks)
+        refit = cfg.refit_epochs > 0 and rounds_left > 0
         for block, rounds, block_cfg in blocks:
-            block_mix, block_sigmas = block_cfg.scene_mix(), block_cfg.sigma_distribution()
             for rnd in range(rounds):
                 explorer = _Explorer(GeneralistPolicy(model, GeneralistObservation(params=slm_params), source="dagger"),
                                      rng)
                 seeds = range(next_seed, next_seed + block_cfg.dagger_episodes)
                 next_seed = seeds.stop
-                labelled, values = _dagger_round(runner, explorer, block_cfg, cfg, block_mix, block_sigmas, seeds, rng,
+                labelled, values = _dagger_round(runner, explorer, block_cfg, seeds, rng,
                                                  f"{block} round {rnd + 1}/{rounds}", progress)
                 value_x += [v[0] for v in values]
                 value_y += [v[1] for v in values]
@@ -716,7 +718,7 @@ def train_generalist(cfg: GeneralistConfig, out_dir: str | Path, command: str = 
                     xs = np.concatenate([xs, *new_x])
                     ys = np.concatenate([ys, *new_y])
                 _save_pairs(out, xs, ys, next_seed)
-                if rounds_left == 0 and cfg.refit_epochs > 0:
+                if rounds_left == 0 and refit:
                     loss = acc = math.nan  # the refit below starts the actor afresh: this fit would be discarded
                 else:
                     loss, acc = _fit_actor(policy, xs, ys, cfg.dagger_epochs, cfg, actor_opt, generator)
@@ -729,7 +731,7 @@ def train_generalist(cfg: GeneralistConfig, out_dir: str | Path, command: str = 
                 writer.add_scalar(f"{block}/critic_mse", mse, rnd + 1)
                 training_rows.append({"stage": stage, "pairs": len(xs), "loss": loss, "accuracy": acc,
                                       "critic_mse": mse, "wall_s": time.time() - started})
-    if cfg.refit_epochs > 0 and any(rounds > 0 for _, rounds, _ in blocks):
+    if refit:
         policy.load_state_dict(initial_actor, strict=False)
         loss, acc = _fit_actor(policy, xs, ys, cfg.refit_epochs, cfg, torch.optim.Adam(actor_params,
                                lr=cfg.bc_learning_rate), generator)
