@@ -266,7 +266,7 @@ class OraclePolicy(Policy):
         self._env: Any = None
         self._track: np.ndarray | None = None
         self._plan_step = 0
-        self._gave_up = False
+        self._gave_up_after = 0  # the cap of the plan's search when it gave up, else 0
 
     def reset(self, env: Any) -> None:
         """Plan for ``env``'s current episode.
@@ -280,8 +280,8 @@ class OraclePolicy(Policy):
         self._replan()
         if not self.plan.success:
             name = self._env.scenario.name
-            if self._gave_up:
-                raise RuntimeError(f"the oracle gave up after {self.plan.expanded - 1} expansions in scenario {name!r}")
+            if self._gave_up_after:
+                raise RuntimeError(f"the oracle gave up after {self._gave_up_after} expansions in scenario {name!r}")
             raise RuntimeError(f"the oracle found no path in scenario {name!r} within the step limit")
         self.info = {"oracle_return": self.plan.return_}
 
@@ -299,19 +299,19 @@ class OraclePolicy(Policy):
             self._track = base.persons_forecast(min(remaining, max(MIN_FORECAST_STEPS,
                                                                    math.ceil(self.forecast_steps * needed))))
         def plan(weight: float, cap: int) -> Any:
-            return plan_oracle(
+            result = plan_oracle(
                 base.scenario, sigma=base.sigma, task=dataclasses.replace(base.task, max_steps=remaining),
                 params=base.slm_params, bin_m=self.bin_m, actions=actions, persons_track=self._track,
                 person_collisions=bool(base.person_collisions), start_xy=base.agent_xy if base.steps else None,
                 max_expansions=cap, heuristic_weight=weight,
                 collision_margin_m=self.walking_margin_m if self._track is not None else COLLISION_MARGIN_M,
             )
+            self._gave_up_after = cap if 0 < cap < result.expanded else 0
+            return result
 
         self.plan = plan(1.0, self.max_expansions)
-        self._gave_up = self.max_expansions > 0 and self.plan.expanded > self.max_expansions
-        if not self.plan.success and self._gave_up and self.fallback_weight is not None:
+        if not self.plan.success and self._gave_up_after and self.fallback_weight is not None:
             self.plan = plan(float(self.fallback_weight), self.fallback_max_expansions)
-            self._gave_up = self.fallback_max_expansions > 0 and self.plan.expanded > self.fallback_max_expansions
             self.fallbacks += 1
         self._plan_step = int(base.steps)
 
