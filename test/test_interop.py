@@ -198,3 +198,24 @@ def test_written_bags_and_the_committed_test_bags_say_jazzy(tmp_path):
     for committed in sorted(p for p in BAGS.iterdir() if p.is_dir() and (p / "metadata.yaml").is_file()):
         _check_jazzy_bag(committed)
         assert FOXY_INFINITE["sec"] != JAZZY_INFINITE["sec"]
+
+
+def test_a_shutdown_that_races_the_signal_handlers_is_a_clean_stop(monkeypatch):
+    """Ctrl-C's handler can shut the context down between ``try_shutdown``'s check and its own
+    shutdown; the node then stopped as asked, and the exit is 0, not a traceback."""
+    import rclpy
+    from rclpy.impl.implementation_singleton import rclpy_implementation
+    from rclpy.node import Node
+
+    from rlslm_ros.ros import node_params
+
+    def spin(node):
+        rclpy.shutdown()  # what the signal handler does
+        raise KeyboardInterrupt
+
+    def racing_try_shutdown(**_):  # its check passed just before the handler's shutdown
+        raise rclpy_implementation.RCLError("rcl_shutdown already called on the given context")
+
+    monkeypatch.setattr(rclpy, "spin", spin)
+    monkeypatch.setattr(rclpy, "try_shutdown", racing_try_shutdown)
+    assert node_params.run_node(lambda: Node("racing_stop"), "racing_stop", ["racing_stop"]) == 0

@@ -377,7 +377,13 @@ def run_node(
     finally:
         if node is not None:
             node.destroy_node()
-        rclpy.try_shutdown()
+        try:
+            rclpy.try_shutdown()
+        except rclpy_implementation.RCLError:
+            # The signal handler's own shutdown can land between try_shutdown's check and its
+            # shutdown; a context that ended that way is the stop we wanted.
+            if rclpy.ok():
+                raise
     return 0
 
 
