@@ -18,7 +18,8 @@ from rlslm_ros.core.random_scenes import EVAL_SEEDS, random_scene
 from rlslm_ros.core.resources import DEFAULT_MODEL, default_scenario_path, resource_path
 from rlslm_ros.core.scenario import Person, Room, Scenario, load_scenario, load_scenarios
 from rlslm_ros.evaluation.suites import parse_suite
-from rlslm_ros.planning.scoring import run_policy, run_scene
+from rlslm_ros.planning.follower import OraclePolicy
+from rlslm_ros.planning.scoring import measure_episode, run_policy, run_scene
 
 MODEL = resource_path(DEFAULT_MODEL)
 
@@ -175,11 +176,31 @@ def test_rooms_with_endpoints_at_the_walls_all_succeed(policy, sigma):
 @pytest.mark.parametrize("seed,kind", [(EVAL_SEEDS.start + 130, "lobby"), (EVAL_SEEDS.start + 230, None)],
                          ids=["lobby", "free_space"])
 def test_takes_the_detour_where_standing_people_hold_it_back(policy, seed, kind):
-    # Standing people block the way to the goal in these scenes: without the detour the robot
-    # searched in front of them for 265 steps in the lobby and 289 in free space.
+    # Standing people block the way to the goal in these scenes: without the detour and the
+    # comfort choice the robot searched in front of them for 265 steps in the lobby and 289 in
+    # free space. Either one alone takes it round them.
     scene = building_scene(seed, kind) if kind else random_scene(seed)
     episode, _ = run_scene(policy, scene, 2.0)
     assert episode.reason == "goal" and episode.steps <= 80, (episode.reason, episode.steps)
     searching = copy.copy(policy)
     searching.detour = None
+    episode, _ = run_scene(searching, scene, 2.0)
+    assert episode.reason == "goal" and episode.steps <= 80, (episode.reason, episode.steps)
+    searching.choice = None
     assert run_scene(searching, scene, 2.0, task=dataclasses.replace(TaskParams(), max_steps=150))[0].steps == 150
+
+
+@pytest.mark.parametrize("seed", [EVAL_SEEDS.start + 130, EVAL_SEEDS.start + 196])
+def test_at_sigma_8_the_comfort_choice_takes_the_oracles_way_round_a_lobbys_groups(policy, seed):
+    # On its own the actor threads between the persons and the pillars (1.7-1.9x the oracle's
+    # cost in these two lobbies); the comfort cost-to-go sees the whole lobby and goes wide.
+    scene = building_scene(seed, "lobby")
+    oracle_episode, oracle_env = run_scene(OraclePolicy(), scene, 8.0, obs_mode=policy.obs_mode)
+    oracle_cost = measure_episode(oracle_episode, oracle_env, 8.0).cost
+    episode, env = run_scene(policy, scene, 8.0)
+    assert episode.reason == "goal"
+    assert measure_episode(episode, env, 8.0).cost <= 1.1 * oracle_cost
+    alone = copy.copy(policy)
+    alone.choice = None
+    episode, env = run_scene(alone, scene, 8.0)
+    assert measure_episode(episode, env, 8.0).cost >= 1.5 * oracle_cost

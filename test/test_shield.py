@@ -170,7 +170,11 @@ def test_a_robot_held_back_by_standing_persons_takes_the_detour():
     assert episode.reason == "goal" and episode.steps <= 45, episode.steps
     persons = np.array([[p.x, p.y] for p in _ROW])
     assert np.linalg.norm(episode.path[:, None, :] - persons[None], axis=-1).min() >= 0.605 - 1e-9
+    # without the detour, where the shield leaves only moves the actor rates alike, the comfort
+    # cost-to-go takes the way round too; without either the robot searches in front of the row
     policy.detour = None
+    assert run_episode(env, policy, max_steps=100).reason == "goal"
+    policy.choice = None
     assert run_episode(env, policy, max_steps=100).reason != "goal"
 
 

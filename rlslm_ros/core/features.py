@@ -515,6 +515,14 @@ class GeneralistObservation:
         length = self.task.step_length_m if a < n else 0.5 * self.task.step_length_m
         return length, (g + a % n) % n
 
+    def action_moves(self, agent_xy: np.ndarray, goal_xy: np.ndarray,
+                     geodesic: Any = None) -> tuple[np.ndarray, np.ndarray]:
+        """Every action's displacement (m) in the world frame, (n_actions, 2), and the yaw (rad)
+        it leaves the robot facing, (n_actions,): NaN for the stay, which keeps the robot's."""
+        g, _, _ = self.reference(agent_xy, goal_xy, geodesic)
+        yaws, _, moves = self._headings(g)
+        return moves, np.concatenate([yaws, yaws, [math.nan]])
+
     def action_of(self, length_m: float, heading: int | None, agent_xy: np.ndarray, goal_xy: np.ndarray,
                   geodesic: Any = None) -> int:
         """The action of a move of ``length_m`` (full, half, or 0 for the stay) along ``heading``."""

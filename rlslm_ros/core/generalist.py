@@ -13,7 +13,10 @@ paths are guesses, and a guess goes wrong farther at speed). When no move keeps 
 keeps the ones that come nearest to it. When nobody in view walks (:class:`StandingShield`),
 the actor's own choice of a move may pass closer, down to 5 mm between the discs, and the robot
 goes to the least visited of the allowed places (a new one first): among standing persons a
-stay or a move back would repeat forever.
+stay or a move back would repeat forever. There it also plans the route: of the allowed moves the
+actor rates close to its best, it takes the one whose step cost plus the comfort cost-to-go at
+its end (:mod:`rlslm_ros.core.cost_to_go`, the least cost of the rest of the way over the whole
+scene) is least (:class:`~rlslm_ros.core.cost_to_go.ComfortChoice`).
 
 :class:`GeneralistPolicy` is a :class:`rlslm_ros.core.policy.Policy` for a
 ``SocialNavEnv(obs_mode="generalist")``; :meth:`GeneralistPolicy.action_probs` is for
@@ -33,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from rlslm_ros.core.cost_to_go import ComfortChoice, ComfortCostToGo
 from rlslm_ros.core.features import (
     INTIMATE_M,
     LEGACY_SIGMA_ENCODING,
@@ -53,6 +57,7 @@ from rlslm_ros.core.model_files import (
 from rlslm_ros.core.numpy_actor import NumpyActor
 from rlslm_ros.core.params import SLMParams, TaskParams
 from rlslm_ros.core.policy import Policy
+from rlslm_ros.core.slm import discomfort
 from rlslm_ros.core.world import GeodesicField, MapError, Obstacle, StaticMap
 
 __all__ = ["GeneralistPolicy", "PolicyLoadError", "StandingDetour", "StandingShield", "WalkerShield", "load_policy"]
@@ -211,6 +216,11 @@ class _Progress:
     detouring: bool = False
     field: GeodesicField | None = None
     field_persons: np.ndarray | None = None
+    # the comfort cost-to-go of ComfortChoice, and the persons, sigma and map it was made for
+    cost_to_go: ComfortCostToGo | None = None
+    cost_persons: np.ndarray | None = None
+    cost_sigma: float = math.nan
+    cost_map: Any = None
 
 
 def _check_spaces(
@@ -265,6 +275,10 @@ class GeneralistPolicy(Policy):
         bound to an environment (:meth:`reset`, :meth:`resume`).
     :param detour: how the robot leaves a place where standing persons hold it back; None: never.
         Bound to an environment only, as ``standing``.
+    :param choice: how the deterministic move is taken from the comfort cost-to-go while nobody in
+        view walks; None: the actor's most likely allowed move. Bound to an environment only,
+        with the shield on. Training drives its episodes without it: the actor learns the
+        oracle's moves on its own.
     """
 
     def __init__(
@@ -278,6 +292,7 @@ class GeneralistPolicy(Policy):
         walkers: WalkerShield | None = WalkerShield(),
         standing: StandingShield | None = StandingShield(),
         detour: StandingDetour | None = StandingDetour(),
+        choice: ComfortChoice | None = ComfortChoice(),
     ) -> None:
         _check_spaces(source, tuple(model.observation_space.shape or ()), getattr(model.action_space, "n", None),
                       str(model.action_space), observation)
@@ -291,6 +306,7 @@ class GeneralistPolicy(Policy):
         self.walkers = walkers
         self.standing = standing
         self.detour = detour if isinstance(observation, GeneralistObservation) else None
+        self.choice = choice if isinstance(observation, GeneralistObservation) else None
         self._env: Any = None
         self._visited: deque[np.ndarray] | None = None
         self._progress = _Progress()
@@ -333,7 +349,8 @@ class GeneralistPolicy(Policy):
     def load(cls, path: str | Path, shield: bool = True, device: str = "cpu",
              walkers: WalkerShield | None = WalkerShield(),
              standing: StandingShield | None = StandingShield(),
-             detour: StandingDetour | None = StandingDetour()) -> GeneralistPolicy:
+             detour: StandingDetour | None = StandingDetour(),
+             choice: ComfortChoice | None = ComfortChoice()) -> GeneralistPolicy:
         """Load a generalist model zip, refusing anything else with a one-line error.
 
         The file, its manifest (when present) and the zip's saved spaces are checked before
@@ -373,7 +390,8 @@ class GeneralistPolicy(Policy):
             raise ModelFileError(
                 f"model file {str(path)!r}: its manifest names SLM variant {variant!r}: {exc}") from exc
         return cls(load_sb3_model(path, device), observation, shield=shield, source=str(path),
-                   sigma_encoding=sigma_encoding, walkers=walkers, standing=standing, detour=detour)
+                   sigma_encoding=sigma_encoding, walkers=walkers, standing=standing, detour=detour,
+                   choice=choice)
 
     def reset(self, env: Any) -> None:
         """Bind to ``env`` for a new episode (the memory of visited places starts empty).
@@ -506,7 +524,7 @@ class GeneralistPolicy(Policy):
         bound = obs.ndim == 1 and self._env is not None and self._visited is not None
         field = self._detour_field() if bound and self.shield and self.detour is not None else None
         if field is None:
-            actions = self._decide(obs, deterministic, rng)
+            actions = self._decide(obs, deterministic, rng, choose=bound and deterministic)
         else:
             env = self._env
             turn = int(self._decide(env.observe(field), deterministic, rng, field)[0])
@@ -550,9 +568,10 @@ class GeneralistPolicy(Policy):
         return progress.field
 
     def _decide(self, obs: np.ndarray, deterministic: bool, rng: np.random.Generator | None,
-                field: GeodesicField | None = None) -> np.ndarray:
+                field: GeodesicField | None = None, choose: bool = False) -> np.ndarray:
         """The shielded actions (batch,) for observations (size,) or (batch, size) whose reference
-        heading ``field`` sets (None: the bound environment's own)."""
+        heading ``field`` sets (None: the bound environment's own); with ``choose``, the one
+        observation is the bound environment's and :attr:`choice` takes the move."""
         probs = np.atleast_2d(self.action_probs(self._model_input(obs)))
         wanted = probs.argmax(axis=1)
         if self.shield:
@@ -589,10 +608,61 @@ class GeneralistPolicy(Policy):
                 # probabilities spread over alike moves), not whatever safe move it rated next.
                 near = probs @ similar()
                 actions = np.where(blocked, np.where(safe, near, -np.inf).argmax(axis=1), actions)
+            if choose and self.shield and self.choice is not None:
+                actions[0] = self._comfort_move(safe[0], masked[0], int(actions[0]))
         else:
             rng = rng or np.random.default_rng()
             actions = np.array([rng.choice(len(p), p=p) for p in masked])
         return actions
+
+
+    def _comfort_move(self, allowed: np.ndarray, probs: np.ndarray, chosen: int) -> int:
+        """The bound environment's move by :attr:`choice` among the ``allowed`` actions (their
+        shielded probabilities ``probs``); ``chosen`` where it does not apply (someone walks, no
+        way reaches the goal)."""
+        env, choice = self._env, self.choice
+        assert choice is not None
+        persons = env.persons_state
+        if np.any(np.hypot(persons[:, 3], persons[:, 4]) > WALKING_MPS):
+            return chosen
+        candidates = np.flatnonzero(allowed & (probs >= choice.share_of_best * probs[allowed].max()))
+        if len(candidates) < 2:
+            return chosen
+        togo = self._cost_to_go()
+        task = self.task
+        agent = np.asarray(env.agent_xy, dtype=np.float64)
+        moves, yaws = self.observation.action_moves(agent, env.goal_xy, env.geodesic)
+        ends = agent + moves[candidates]
+        yaw = np.where(np.isnan(yaws[candidates]), env.agent_yaw, yaws[candidates])
+        social = discomfort(ends, yaw, env.persons_array, self.slm_params)
+        reached = np.hypot(*(ends - env.goal_xy).T) < task.step_length_m
+        total = np.where(reached, 0.0, task.alpha + env.sigma * social + togo.cost(ends))
+        if not np.isfinite(total).any():
+            return chosen
+        # the least total; between equal ones, the move the actor rates higher
+        return int(candidates[np.lexsort((-probs[candidates], total))[0]])
+
+    def _cost_to_go(self) -> ComfortCostToGo:
+        """The bound episode's comfort cost-to-go, made anew when a standing person has moved (or
+        turned) since, sigma or the map changed, or the robot left its grid."""
+        env, choice, progress = self._env, self.choice, self._progress
+        assert choice is not None
+        persons = np.asarray(env.persons_array, dtype=np.float64)
+        made = progress.cost_persons
+        togo = progress.cost_to_go
+        stale = (togo is None or made is None or made.shape != persons.shape or progress.cost_sigma != env.sigma
+                 or progress.cost_map is not env.scenario.static_map or not bool(togo.covers(env.agent_xy)))
+        if not stale and len(persons):
+            turned = np.abs((persons[:, 2] - made[:, 2] + math.pi) % (2 * math.pi) - math.pi)
+            stale = bool(np.max(np.hypot(*(persons[:, :2] - made[:, :2]).T)) > choice.rebuild_m
+                         or np.max(turned) > choice.rebuild_rad)
+        if stale:
+            togo = choice.cost_to_go(env.scenario.static_map, env.agent_xy, env.goal_xy, persons, env.sigma,
+                                     self.task, self.slm_params)
+            progress.cost_to_go, progress.cost_persons = togo, persons.copy()
+            progress.cost_sigma, progress.cost_map = float(env.sigma), env.scenario.static_map
+        assert togo is not None
+        return togo
 
 
 # A model file that exists but cannot be used (one-line message naming the file).

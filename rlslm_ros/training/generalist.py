@@ -560,7 +560,9 @@ class _Evaluator:
         self.history: list[dict[str, Any]] = []
 
     def __call__(self, model: Any, stage: str, step: int) -> tuple[float, dict[float, dict[str, float]]]:
-        policy = GeneralistPolicy(model, GeneralistObservation(params=self.cfg.slm_params()), source=stage)
+        # the actor on its own moves (ComfortChoice is inference's), as the DAgger rounds drive it
+        policy = GeneralistPolicy(model, GeneralistObservation(params=self.cfg.slm_params()), source=stage,
+                                  choice=None)
         scores = score_policy(policy, self.scenes, self.cfg.eval_sigmas, self.oracle, params=self.cfg.slm_params())
         summaries = {s: sc.summary() for s, sc in scores.items()}
         value = generalist_score(summaries)
@@ -703,8 +705,8 @@ def train_generalist(cfg: GeneralistConfig, out_dir: str | Path, command: str = 
         refit = cfg.refit_epochs > 0 and rounds_left > 0
         for block, rounds, block_cfg in blocks:
             for rnd in range(rounds):
-                explorer = _Explorer(GeneralistPolicy(model, GeneralistObservation(params=slm_params), source="dagger"),
-                                     rng)
+                actor = GeneralistPolicy(model, GeneralistObservation(params=slm_params), source="dagger", choice=None)
+                explorer = _Explorer(actor, rng)
                 seeds = range(next_seed, next_seed + block_cfg.dagger_episodes)
                 next_seed = seeds.stop
                 labelled, values = _dagger_round(runner, explorer, block_cfg, seeds, rng,
