@@ -1,6 +1,7 @@
-"""Benchmark: one decision of the bundled generalist on a 400 x 400 map among 10 walking persons,
-and the geodesic distance field of that map for a new goal, each against a reference measured in
-the same run.
+"""Benchmark: one decision of the bundled generalist on a 400 x 400 map among 10 walking persons
+and among 10 standing ones, the geodesic distance field of that map for a new goal, and the
+comfort cost-to-go for a new goal among the standing persons, each against a reference measured
+in the same run.
 
 A decision is what ``policy_node`` does per step: :meth:`rlslm_ros.core.policy.StepPolicy.next_step`
 (the model environment reset to the robot, the goal and the tracked persons; the observation with
@@ -10,9 +11,14 @@ alone too, the actor with the shield beside the actor with the one-step shield o
 walker lookahead costs). The reference is the actor's forward pass in torch (one thread), so
 ``decision / torch actor`` compares across machines.
 
+Among standing persons a decision also takes its move from the comfort cost-to-go
+(:class:`rlslm_ros.core.cost_to_go.ComfortChoice`); the persons' 2 cm jitter stays below its
+rebuild distance, so these decisions reuse one cost-to-go, which is made once per goal and timed
+on its own.
+
 The geodesic field is :class:`rlslm_ros.core.world.GeodesicField` for a new goal on the map (the
 clearance tables exist already, as in a node); its reference is scipy's exact Euclidean distance
-transform of the same grid.
+transform of the same grid. The comfort cost-to-go is timed against the same reference.
 
 Pinned to one core, one torch thread. Targets: decision p50 <= 1 ms and geodesic field p50 <= 50 ms
 on a quiet core.
@@ -31,6 +37,7 @@ from collections.abc import Callable
 import numpy as np
 from scipy import ndimage
 
+from rlslm_ros.core.cost_to_go import ComfortChoice
 from rlslm_ros.core.generalist import GeneralistPolicy
 from rlslm_ros.core.policy import StepPolicy
 from rlslm_ros.core.resources import DEFAULT_MODEL, resource_path
@@ -98,6 +105,16 @@ def main() -> None:
         return stepper.next_step(robot, 0.0, goal, moved, 2.0)
 
     decision = percentiles_ms(decide, args.calls)
+    standing = persons.copy()
+    standing[:, 3:5] = 0.0
+    still = StepPolicy(copy.copy(policy), world)
+
+    def decide_standing(i: int) -> object:
+        moved = standing.copy()
+        moved[:, :2] += jitter[i % len(jitter)]
+        return still.next_step(robot, 0.0, goal, moved, 2.0)
+
+    decision_standing = percentiles_ms(decide_standing, args.calls)
     env, _, obs = stepper.model_env(robot, goal, persons, 2.0)
     layout = policy.observation
     # the same model with the one-step shield only (no walker lookahead, no standing-person rules)
@@ -123,6 +140,8 @@ def main() -> None:
           f"{decision[0] / actor_p50:.1f}x the torch actor")
     for name, (p50, p99) in timed.items():
         print(f"  {name:>23}: p50 {p50:.3f} ms, p99 {p99:.3f} ms")
+    print(f"decision among {PERSONS} standing persons (with the comfort choice): p50 {decision_standing[0]:.3f} ms, "
+          f"p99 {decision_standing[1]:.3f} ms; {decision_standing[0] / actor_p50:.1f}x the torch actor")
 
     goals = []
     while len(goals) < args.goals:
@@ -135,6 +154,11 @@ def main() -> None:
     print(f"geodesic field, new goal: p50 {field[0]:.1f} ms, p99 {field[1]:.1f} ms "
           f"(target p50 <= {TARGET_GEODESIC_P50_MS:g} ms on a quiet core); "
           f"{field[0] / reference[0]:.1f}x scipy's distance transform of the grid ({reference[0]:.1f} ms)")
+    choice = ComfortChoice()
+    togo = percentiles_ms(lambda i: choice.cost_to_go(world, robot, goals[i % len(goals)], standing[:, :3], 2.0),
+                          args.goals)
+    print(f"comfort cost-to-go, new goal, {PERSONS} standing persons: p50 {togo[0]:.1f} ms, p99 {togo[1]:.1f} ms; "
+          f"{togo[0] / reference[0]:.1f}x scipy's distance transform")
 
 
 if __name__ == "__main__":
