@@ -74,9 +74,30 @@ def test_the_cost_grows_with_sigma(sigma_a, sigma_b, x, y):
     assert b >= a - 1e-9 or not np.isfinite(a)
 
 
+def _turn(xy, quarter_turns):
+    out = np.asarray(xy, dtype=np.float64)
+    for _ in range(quarter_turns):
+        out = np.stack([-out[..., 1], out[..., 0]], axis=-1)
+    return out
+
+
+@pytest.mark.parametrize("shift, turns", [((-1000.0, 250.0), 0), ((0.0, 0.0), 1), ((0.0, 0.0), 2),
+                                          ((-1000.0, 250.0), 3)])
+def test_a_scene_moved_and_turned_has_the_same_cost_to_go_moved(shift, turns):
+    # the grid lies on a lattice through the goal, so a quarter turn moves it onto itself
+    persons = np.array([[2.031, 0.517, 0.3], [4.173, -0.771, 2.0]])
+    robot, goal = np.array([0.013, 0.021]), np.array([6.07, 0.33])
+    points = np.array([[1.0, 1.0], [3.0, -1.3], [0.4, 0.2], [5.5, 0.9]])
+    here = ComfortCostToGo(None, robot, goal, persons, sigma=4.0).cost(points)
+    moved_persons = np.column_stack([_turn(persons[:, :2], turns) + shift, persons[:, 2] + turns * math.pi / 2])
+    there = ComfortCostToGo(None, _turn(robot, turns) + shift, _turn(goal, turns) + shift, moved_persons,
+                            sigma=4.0).cost(_turn(points, turns) + shift)
+    np.testing.assert_allclose(there, here, rtol=0, atol=1e-9)
+
+
 def test_a_large_grid_is_made_coarser_to_its_cell_limit():
     togo = ComfortCostToGo(None, (0.0, 0.0), (300.0, 200.0), np.zeros((0, 3)), sigma=1.0, max_cells=10_000)
-    assert len(togo.xs) * len(togo.ys) <= 10_400 and togo.resolution_m > 2.0
+    assert len(togo.xs) * len(togo.ys) <= 10_500 and togo.resolution_m > 2.0  # about the limit
     assert togo.cost(np.zeros(2)) == pytest.approx(ALPHA_PER_M * math.hypot(300.0, 200.0), rel=0.03)
 
 
@@ -122,6 +143,17 @@ def test_between_two_moves_the_actor_rates_alike_it_takes_the_one_behind_the_per
     assert _first_move(ComfortChoice())[1] < 0
     assert _first_move(None)[1] > 0
     assert _first_move(ComfortChoice(share_of_best=1.0))[1] < 0  # both are its best
+
+
+def test_mirror_moves_that_tie_are_broken_the_same_way_far_off_and_turned():
+    # without persons the two favourites end equally far from the goal: their totals tie up to
+    # rounding, which differs in a scene far from the origin or turned
+    for shift, turns in (((0.0, 0.0), 0), ((-1000.0, 250.0), 0), ((0.0, 0.0), 1), ((-1000.0, 250.0), 3)):
+        start, goal = _turn(np.array([0.3, 0.1]), turns) + shift, _turn(np.array([6.3, 0.1]), turns) + shift
+        env = SocialNavEnv(Scenario("tie", tuple(start), tuple(goal), ()), sigma=4.0, obs_mode="generalist")
+        step = run_episode(env, _TwoWays(_Model(), OBS), max_steps=1).path[1] - start
+        np.testing.assert_allclose(step, _turn(np.array([math.cos(0.3 * math.pi), math.sin(0.3 * math.pi)]) * 0.45,
+                                               turns), atol=1e-9)
 
 
 def test_among_walking_persons_it_changes_nothing():

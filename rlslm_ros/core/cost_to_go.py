@@ -52,7 +52,7 @@ class ComfortChoice:
     :param resolution_m: the cell of the cost-to-go's grid (m)
     :param margin_m: how far (m) the grid reaches beyond the robot, the goal and the persons
         (within the map, where there is one)
-    :param max_cells: a larger grid is made coarser to this many cells, which bounds the time
+    :param max_cells: a larger grid is made coarser to about this many cells, which bounds the time
         of one fast marching (tens of ms)
     :param rebuild_m: a standing person that has moved more than this (m) since the cost-to-go was
         made (the nodes' tracks) makes it anew ...
@@ -131,8 +131,13 @@ class ComfortCostToGo:
         if cells > max_cells:
             res *= math.sqrt(cells / max_cells)
         self.resolution_m = res
-        self.xs = np.arange(low[0], high[0] + 0.5 * res, res)
-        self.ys = np.arange(low[1], high[1] + 0.5 * res, res)
+        # the cell centres lie on a lattice through the goal, so the grid of a scene moved by a
+        # quarter turn is the moved grid (the same cost-to-go, moved)
+        # (the counts rounded first: a scene far from the origin must not gain a cell by rounding)
+        below = np.ceil(np.round((goal - low) / res, 6)).astype(np.int64)
+        above = np.ceil(np.round((high - goal) / res, 6)).astype(np.int64)
+        self.xs = goal[0] + res * np.arange(-below[0], above[0] + 1)
+        self.ys = goal[1] + res * np.arange(-below[1], above[1] + 1)
         gx, gy = np.meshgrid(self.xs, self.ys)
         grid = np.stack([gx, gy], axis=-1)
         per_m = 1.0 / task.step_length_m  # the cost of a metre (alpha units) where nobody minds

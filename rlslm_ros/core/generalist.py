@@ -66,6 +66,8 @@ __all__ = ["GeneralistPolicy", "PolicyLoadError", "StandingDetour", "StandingShi
 WALKING_MPS = 0.05
 # A detour disc shrunk for a person the robot is close to ends this far (m) short of the robot.
 DETOUR_DISC_GAP_M = 0.05
+# ComfortChoice's totals (step cost + cost-to-go) this close, relative, are equal.
+TIE_TOLERANCE = 1e-9
 
 
 def _check_settings(settings: Any, numbers: tuple[str, ...], integers: tuple[str, ...],
@@ -639,8 +641,12 @@ class GeneralistPolicy(Policy):
         total = np.where(reached, 0.0, task.alpha + env.sigma * social + togo.cost(ends))
         if not np.isfinite(total).any():
             return chosen
-        # the least total; between equal ones, the move the actor rates higher
-        return int(candidates[np.lexsort((-probs[candidates], total))[0]])
+        # the least total; among the totals within rounding of it (mirror moves in free space
+        # tie exactly, and a scene moved far off or turned must tie them the same way), the move
+        # the actor rates higher
+        least = total.min()
+        tied = np.flatnonzero(total <= least + TIE_TOLERANCE * max(1.0, abs(least)))
+        return int(candidates[tied[np.argmax(probs[candidates[tied]])]])
 
     def _cost_to_go(self) -> ComfortCostToGo:
         """The bound episode's comfort cost-to-go, made anew when a standing person has moved (or
