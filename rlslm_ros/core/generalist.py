@@ -617,7 +617,6 @@ class GeneralistPolicy(Policy):
             actions = np.array([rng.choice(len(p), p=p) for p in masked])
         return actions
 
-
     def _comfort_move(self, allowed: np.ndarray, probs: np.ndarray, chosen: int) -> int:
         """The bound environment's move by :attr:`choice` among the ``allowed`` actions (their
         shielded probabilities ``probs``); ``chosen`` where it does not apply (someone walks, no
