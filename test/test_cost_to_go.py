@@ -170,6 +170,19 @@ def test_among_walking_persons_it_changes_nothing():
     assert chosen.shape != own.shape or np.abs(chosen - own).max() > 0.1
 
 
+def test_persons_at_rest_whom_the_crowd_may_set_walking_leave_the_actors_move():
+    # a CrowdNav-style crossing starts with everyone at rest: they walk off at the first step
+    person = (Person(2.5, 0.0, math.pi / 2),)
+    paths = []
+    for crowd, choice in ((CrowdParams(model="orca"), ComfortChoice()), (CrowdParams(model="orca"), None),
+                          (CrowdParams(), ComfortChoice()), (CrowdParams(), None)):
+        env = SocialNavEnv(Scenario("rest", (0.0, 0.0), (6.0, 0.0), person, crowd=crowd), sigma=4.0,
+                           obs_mode="generalist")
+        paths.append(run_episode(env, _TwoWays(_Model(), OBS, choice=choice), max_steps=1).path)
+    np.testing.assert_array_equal(paths[0], paths[1])
+    assert np.abs(paths[2] - paths[3]).max() > 0.1  # the same person standing for good: the choice acts
+
+
 def test_the_cost_to_go_is_kept_while_the_persons_only_jitter_and_made_anew_when_they_move():
     policy = _TwoWays(_Model(), OBS)
     stepper = StepPolicy(policy)

@@ -42,8 +42,10 @@ FILL_CELLS = 3.0
 class ComfortChoice:
     """How the generalist takes its moves from the comfort cost-to-go among standing persons.
 
-    While nobody in view walks and no detour is under way, the candidates are the moves the shield
-    allows whose actor probability is at least ``share_of_best`` of the best allowed one's; the
+    While nobody in view walks, the scene's crowd moves no one (a crowd model other than
+    ``static`` may set persons at rest walking) and no detour is under way, the candidates are
+    the moves the shield allows whose actor probability is at least ``share_of_best`` of the best
+    allowed one's; the
     move taken is the candidate whose step cost (``alpha + sigma R_s`` at its end, facing along
     it; nothing for the step that reaches the goal) plus the cost-to-go at its end is least.
 

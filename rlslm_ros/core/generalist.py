@@ -624,7 +624,9 @@ class GeneralistPolicy(Policy):
         env, choice = self._env, self.choice
         assert choice is not None
         persons = env.persons_state
-        if np.any(np.hypot(persons[:, 3], persons[:, 4]) > WALKING_MPS):
+        # persons whom the scene's crowd moves may walk off at any step (a CrowdNav crossing starts
+        # at rest, and a jam halts it): the cost-to-go is for persons who stand
+        if env.scenario.crowd.model != "static" or np.any(np.hypot(persons[:, 3], persons[:, 4]) > WALKING_MPS):
             return chosen
         candidates = np.flatnonzero(allowed & (probs >= choice.share_of_best * probs[allowed].max()))
         if len(candidates) < 2:
