@@ -54,6 +54,13 @@ def test_a_goal_no_way_reaches_costs_infinity_everywhere_else():
     assert np.isfinite(togo.cost(np.array([5.0, 5.4])))
 
 
+def test_a_goal_a_person_stands_at_has_no_way_in():
+    # every cell round the goal is within the two radii of the person: the march has no front
+    togo = ComfortCostToGo(None, (0.0, 0.0), (4.0, 0.0), np.array([[4.1, 0.0, 0.0]]), sigma=2.0)
+    assert not np.isfinite(togo.cost(np.zeros(2)))
+    assert togo.cost(np.array([4.0, 0.0])) == 0.0
+
+
 def test_a_person_makes_the_way_past_their_face_dearer_than_past_their_back():
     # a person at (3, 0) facing +y: passing in front (y > 0) is the SLM's dearer side
     person = np.array([[3.0, 0.0, math.pi / 2]])

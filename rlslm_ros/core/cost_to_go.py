@@ -159,12 +159,15 @@ class ComfortCostToGo:
         r0 = SOURCE_RADIUS_CELLS * res
         source = straight <= r0
         phi = np.ma.MaskedArray(straight - r0, mask=blocked & ~source)
-        if not source.any() or blocked[~source].all():
-            metres = np.where(source, straight, np.inf)
-        else:
-            marched = skfmm.travel_time(phi, speed, dx=res, order=2)
-            metres = np.where(np.ma.getmaskarray(marched), np.inf, np.abs(np.ma.getdata(marched)) + r0)
-            metres = np.where(source, straight, metres)
+        metres = np.where(source, straight, np.inf)
+        if source.any() and not blocked[~source].all():
+            try:
+                marched = skfmm.travel_time(phi, speed, dx=res, order=2)
+            except ValueError:
+                marched = None  # every cell around the goal is closed (a person at it): no way in
+            if marched is not None:
+                metres = np.where(np.ma.getmaskarray(marched), np.inf, np.abs(np.ma.getdata(marched)) + r0)
+                metres = np.where(source, straight, metres)
         finite = np.isfinite(metres)
         if finite.any() and not finite.all():
             dist, (nj, ni) = ndimage.distance_transform_edt(~finite, return_indices=True)
