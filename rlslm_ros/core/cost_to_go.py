@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from scipy import ndimage
 
-from rlslm_ros.core.params import SLMParams, TaskParams
+from rlslm_ros.core.params import SLMParams, TaskParams, check_settings
 from rlslm_ros.core.slm import comfort_field
 from rlslm_ros.core.world import StaticMap
 
@@ -69,10 +69,8 @@ class ComfortChoice:
     rebuild_rad: float = 0.35
 
     def __post_init__(self) -> None:
-        for name in ("share_of_best", "resolution_m", "margin_m", "rebuild_m", "rebuild_rad"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"ComfortChoice.{name} must be a finite number > 0, got {value!r}")
+        check_settings(self, ("share_of_best", "resolution_m", "margin_m", "rebuild_m", "rebuild_rad"), (),
+                       zero_allowed=False)
         if self.share_of_best > 1:
             raise ValueError(f"ComfortChoice.share_of_best must be at most 1, got {self.share_of_best!r}")
         if int(self.max_cells) != self.max_cells or self.max_cells < 16:

@@ -55,7 +55,7 @@ from rlslm_ros.core.model_files import (
     read_manifest,
 )
 from rlslm_ros.core.numpy_actor import NumpyActor
-from rlslm_ros.core.params import SLMParams, TaskParams
+from rlslm_ros.core.params import SLMParams, TaskParams, check_settings
 from rlslm_ros.core.policy import Policy
 from rlslm_ros.core.slm import discomfort
 from rlslm_ros.core.world import GeodesicField, MapError, Obstacle, StaticMap
@@ -70,23 +70,9 @@ DETOUR_DISC_GAP_M = 0.05
 TIE_TOLERANCE = 1e-9
 
 
-def _check_settings(settings: Any, numbers: tuple[str, ...], integers: tuple[str, ...],
-                    zero_allowed: bool = True) -> None:
-    """Refuse, naming the class and the field, a setting in ``numbers`` that is not a finite number
-    >= 0 (> 0 without ``zero_allowed``), or one in ``integers`` that is not an integer >= 1.
-
-    :raises ValueError: with a one-line reason
-    """
-    kind = type(settings).__name__
-    for name in numbers:
-        value = getattr(settings, name)
-        if not (np.isfinite(value) and (value >= 0 if zero_allowed else value > 0)):
-            bound = ">= 0" if zero_allowed else "> 0"
-            raise ValueError(f"{kind}.{name} must be a finite number {bound}, got {value!r}")
-    for name in integers:
-        value = getattr(settings, name)
-        if int(value) != value or value < 1:
-            raise ValueError(f"{kind}.{name} must be an integer >= 1, got {value!r}")
+def _anyone_walks(persons: np.ndarray) -> bool:
+    """Whether any of the persons, (k, 5) with velocities (m/s), is faster than ``WALKING_MPS``."""
+    return bool(np.any(np.hypot(persons[:, 3], persons[:, 4]) > WALKING_MPS))
 
 
 @dataclass(frozen=True)
@@ -108,7 +94,7 @@ class WalkerShield:
     near_best_m: float = 0.05
 
     def __post_init__(self) -> None:
-        _check_settings(self, ("margin_s", "hold_margin_s", "near_best_m"), ("hold_steps",))
+        check_settings(self, ("margin_s", "hold_margin_s", "near_best_m"), ("hold_steps",))
 
 
 @dataclass(frozen=True)
@@ -132,7 +118,7 @@ class StandingShield:
     memory_steps: int = 1000
 
     def __post_init__(self) -> None:
-        _check_settings(self, ("squeeze_m", "revisit_m"), ("memory_steps",))
+        check_settings(self, ("squeeze_m", "revisit_m"), ("memory_steps",))
 
 
 @dataclass(frozen=True)
@@ -165,7 +151,7 @@ class StandingDetour:
     rebuild_m: float = 0.25
 
     def __post_init__(self) -> None:
-        _check_settings(self, ("clearance_m", "resolution_m", "margin_m", "rebuild_m"), ("patience_steps",),
+        check_settings(self, ("clearance_m", "resolution_m", "margin_m", "rebuild_m"), ("patience_steps",),
                         zero_allowed=False)
 
     def field(self, world: StaticMap | None, robot_xy: np.ndarray, goal_xy: np.ndarray, persons_xy: np.ndarray,
@@ -558,7 +544,7 @@ class GeneralistPolicy(Policy):
         if not progress.detouring and progress.since_best < detour.patience_steps:
             return None
         persons = env.persons_state  # (k, 5): x, y, yaw, vx, vy
-        if np.any(np.hypot(persons[:, 3], persons[:, 4]) > WALKING_MPS):
+        if _anyone_walks(persons):
             return None  # the walker shield's domain
         progress.detouring = True
         made = progress.field_persons
@@ -626,7 +612,7 @@ class GeneralistPolicy(Policy):
         persons = env.persons_state
         # persons whom the scene's crowd moves may walk off at any step (a CrowdNav crossing starts
         # at rest, and a jam halts it): the cost-to-go is for persons who stand
-        if env.scenario.crowd.model != "static" or np.any(np.hypot(persons[:, 3], persons[:, 4]) > WALKING_MPS):
+        if env.scenario.crowd.model != "static" or _anyone_walks(persons):
             return chosen
         candidates = np.flatnonzero(allowed & (probs >= choice.share_of_best * probs[allowed].max()))
         if len(candidates) < 2:

@@ -26,6 +26,25 @@ PAPER_SIGMA = 0.5
 DEFAULT_SIGMA = 2.0
 
 
+def check_settings(settings: object, numbers: tuple[str, ...], integers: tuple[str, ...],
+                   zero_allowed: bool = True) -> None:
+    """Refuse, naming the class and the field, a setting in ``numbers`` that is not a finite number
+    >= 0 (> 0 without ``zero_allowed``), or one in ``integers`` that is not an integer >= 1.
+
+    :raises ValueError: with a one-line reason
+    """
+    kind = type(settings).__name__
+    for name in numbers:
+        value = getattr(settings, name)
+        if not (math.isfinite(value) and (value >= 0 if zero_allowed else value > 0)):
+            bound = ">= 0" if zero_allowed else "> 0"
+            raise ValueError(f"{kind}.{name} must be a finite number {bound}, got {value!r}")
+    for name in integers:
+        value = getattr(settings, name)
+        if int(value) != value or value < 1:
+            raise ValueError(f"{kind}.{name} must be an integer >= 1, got {value!r}")
+
+
 @dataclass(frozen=True)
 class SLMParams:
     """Constants of the Social Locomotion Model comfort field (docs/design.md section 2).
